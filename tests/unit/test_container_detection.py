@@ -30,6 +30,7 @@ from kittingbot.perception.container_model import (
     longest_rim_edge,
     model_cloud,
     rim_edges,
+    rim_half_sizes,
     shortest_rim_edge,
 )
 from kittingbot.perception.containers import (
@@ -46,9 +47,10 @@ from kittingbot.perception.containers import (
     resolve_wall_shift,
     rim_support,
     sample_rim_tuples,
+    search_rim_offset,
 )
 from kittingbot.perception.edges import detect_edges
-from kittingbot.perception.icp import icp_point_to_point, kabsch
+from kittingbot.perception.icp import icp_point_to_point, icp_to_rectangles, kabsch
 from kittingbot.perception.lines import LineSegment
 
 KLT = from_wall("klt4147", 0.396, 0.297, 0.147, 0.025)
@@ -93,6 +95,26 @@ def test_icp_aligns_rim_points_from_a_tuple_like_start():
     res = icp_point_to_point(src, cloud.tree, np.eye(4), (0.025, 0.008), 30)
     dp, dr = pose_error(res.T_target_source, T_true)
     assert dp < 5e-4 and dr < np.deg2rad(0.05)
+
+
+def test_icp_to_rectangles_matches_the_rim_in_closed_form():
+    """The closed-form rim target recovers a known pose from rim samples (as the KD-tree on the
+    sampled model does) and from points off the sample positions, inside and outside both
+    rectangles; far points are not matched."""
+    cloud = model_cloud(KLT, 0.005)
+    T_true = T_from_Rt(rot_z(0.015) @ rot_x(0.005), np.array([0.006, -0.004, 0.003]))
+    rng = np.random.default_rng(2)
+    on_rim = cloud.points_box + rng.uniform(-0.002, 0.002, cloud.points_box.shape) * [1, 1, 0]
+    on_rim = np.concatenate([on_rim, [[0.0, 0.0, 0.0], [1.0, 1.0, 0.0]]])  # centre and far away
+    src = transform_points(invert(T_true), on_rim)
+    res = icp_to_rectangles(src, rim_half_sizes(KLT), np.eye(4), (0.025, 0.008), 30)
+    dp, dr = pose_error(res.T_target_source, T_true)
+    assert res.n_matches == on_rim.shape[0] - 2
+    assert dp < 1e-3 and dr < np.deg2rad(0.1)
+    kd = icp_point_to_point(src, cloud.tree, np.eye(4), (0.025, 0.008), 30)
+    assert np.abs(kd.T_target_source - res.T_target_source)[:3, 3].max() < 2e-3
+    far = icp_to_rectangles(src + 1.0, rim_half_sizes(KLT), np.eye(4), (0.025, 0.008), 5)
+    assert far.n_matches == 0 and np.array_equal(far.T_target_source, np.eye(4))
 
 
 def _segments_of(edges: np.ndarray) -> list[LineSegment]:
@@ -377,3 +399,31 @@ def test_final_refinements_recover_the_rim_from_offset_poses():
     T_side = T_true.copy()
     T_side[:3, 3] += 0.6 * frame.T_world_cam[:3, 0]  # 0.6 m to the right in the image
     assert in_image_share(T_side, cloud, frame) < 0.9
+
+
+def test_offset_search_undoes_shifts_that_nearest_edge_matching_gets_wrong():
+    """Off by 20 mm along x (nearer to the pose one 25 mm wall off) and 12 mm along y, the
+    nearest-edge fit on the rim plane settles wrong; the offset search, which also checks that
+    the rim's top face is where it says, brings the pose back to within its 1 mm steps, and the
+    nearest-edge fit from there to the truth (noisy frame)."""
+    box = box_on_table(0.02, -0.01, 0.3)
+    T_true = box.T_world_top
+    c = T_true[:3, 3]
+    frame = make_frame(
+        [box], look_at(c + np.array([0.5, -1.2, 1.0]), c), rng=np.random.default_rng(4)
+    )
+    edges = detect_edges(frame, PARAMS.edges)
+    T_off = T_true @ T_from_Rt(np.eye(3), np.array([0.020, -0.012, 0.0]))
+    dp_near, _ = pose_error(refine_rim_in_plane(T_off, KLT, frame, edges, PARAMS)[0], T_true)
+    T_found = search_rim_offset(T_off, KLT, frame, edges, PARAMS)
+    dp, dr = pose_error(T_found, T_true)
+    dp_fit, _ = pose_error(refine_rim_in_plane(T_found, KLT, frame, edges, PARAMS)[0], T_true)
+    print(
+        f"nearest-edge fit {1e3 * dp_near:.1f} mm; offset search {1e3 * dp:.1f} mm, "
+        f"then the fit {1e3 * dp_fit:.1f} mm"
+    )
+    assert dp_near > 0.005
+    assert dp < 0.003 and dr < 1e-9  # the search only shifts
+    assert dp_fit < 0.0015
+    dp0, _ = pose_error(search_rim_offset(T_true, KLT, frame, edges, PARAMS), T_true)
+    assert dp0 < 0.003

@@ -16,12 +16,14 @@ from synthetic_rgbd import (
 )
 
 from kittingbot.core.records import RGBDFrame
+from kittingbot.core.transforms import invert, transform_points
 from kittingbot.perception.edges import (
     EdgeKind,
     EdgeParams,
     crease_edges,
     detect_edges,
     occluding_edges,
+    smoothed_points,
 )
 
 PARAMS = EdgeParams()
@@ -115,3 +117,36 @@ def test_all_nan_depth_gives_no_points(scene):
         frame.color, np.full_like(frame.depth, np.nan), frame.info, frame.T_world_cam, 0.0
     )
     assert detect_edges(empty, PARAMS).points_world.shape == (0, 3)
+
+
+def test_smoothed_points_cut_depth_noise_without_mixing_in_the_background():
+    """At 1.9 m with Kinect noise, the plane fit over each point's own surface brings the depth
+    of edge points much closer to the noise-free depth at their pixel, moving them only along
+    their viewing ray, and never by as much as a depth discontinuity (no background mixed in)."""
+    box = box_on_table(0.0, 0.0, 0.2)
+    T_world_cam = look_at(np.array([0.3, -1.6, 1.8]), box.T_world_top[:3, 3])
+    clean = make_frame([box], T_world_cam)
+    frame = make_frame([box], T_world_cam, rng=np.random.default_rng(5))
+    edges = detect_edges(frame, PARAMS)
+    idx = np.nonzero(edges.of_kind(EdgeKind.OCCLUDING))[0]
+    raw = edges.points_world[idx]
+    smooth = smoothed_points(frame, edges, idx, PARAMS)
+    assert smooth.shape == raw.shape
+    cam = T_world_cam[:3, 3]
+    rays = (raw - cam) / np.linalg.norm(raw - cam, axis=1)[:, None]
+    moved = smooth - raw
+    assert np.allclose(moved - (moved * rays).sum(axis=1)[:, None] * rays, 0.0, atol=1e-9)
+    u, v = edges.pixels[idx].T
+    z_true = clean.depth[v, u].astype(float)
+    z_raw = transform_points(invert(T_world_cam), raw)[:, 2]
+    z_smooth = transform_points(invert(T_world_cam), smooth)[:, 2]
+    same = np.abs(z_raw - z_true) < 0.05  # the noisy pixel saw the clean pixel's surface
+    e_raw = np.median(np.abs(z_raw - z_true)[same])
+    e_smooth = np.median(np.abs(z_smooth - z_true)[same])
+    print(
+        f"median depth error of occluding edge points: raw {1e3 * e_raw:.1f} mm, "
+        f"smoothed {1e3 * e_smooth:.1f} mm"
+    )
+    assert same.mean() > 0.9 and e_smooth < 0.5 * e_raw
+    z = np.linalg.norm(raw - cam, axis=1)
+    assert np.all(np.linalg.norm(moved, axis=1) < PARAMS.jump_abs + PARAMS.jump_quad * z**2)

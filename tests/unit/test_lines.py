@@ -112,3 +112,28 @@ def test_merge_joins_parallel_duplicates_only():
 def test_voxel_downsample_keeps_one_point_per_voxel():
     pts = np.array([[0.001, 0.001, 0.0], [0.002, 0.003, 0.001], [0.011, 0.0, 0.0]])
     assert voxel_downsample(pts, 0.01).tolist() == [0, 2]
+
+
+def test_ransac_on_more_points_than_its_samples_finds_every_line():
+    """With more points than the preview and verification samples (the preemptive path), all
+    twelve lines of a cloud of 6800 points are found with their inliers, and no noise line."""
+    rng = np.random.default_rng(11)
+    truth, pts = [], []
+    for _ in range(12):
+        d = rng.normal(size=3)
+        d /= np.linalg.norm(d)
+        p0 = rng.uniform(-1.0, 1.0, 3)
+        truth.append((p0, d))
+        pts.append(_line_points(rng, p0, d, -0.25, 0.25, 400, 0.001))
+    pts.append(rng.uniform(-1.5, 1.5, (2000, 3)))
+    cloud = np.concatenate(pts)
+    params = LineParams()
+    assert cloud.shape[0] > params.verify > params.preview
+    lines = detect_lines(cloud, params, np.random.default_rng(0))
+    assert len(lines) == 12
+    for p0, d in truth:
+        best = min(lines, key=lambda ln: 1 - abs(ln.direction @ d))
+        v = best.point - p0
+        assert abs(best.direction @ d) > np.cos(np.deg2rad(0.5))
+        assert np.linalg.norm(v - (v @ d) * d) < 0.001
+        assert 380 <= best.inliers.size <= 410

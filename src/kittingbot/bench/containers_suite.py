@@ -69,7 +69,8 @@ class ViewOutcome:
     """One benchmark view: ``has_box``; ``detected`` (anything reported); the top detection's
     errors (m, degrees; NaN without one); ``time_s`` thread CPU time of the detector;
     ``distance`` camera–box (m, NaN box-free); ``rim_visible`` share of the rim unoccluded;
-    ``n_wrong`` detections farther than ``NMS_DISTANCE`` from the box (all of them box-free)."""
+    ``n_wrong`` detections farther than ``NMS_DISTANCE`` from the box (all of them box-free);
+    ``reason`` the detector's no-detection reason ("" when something was reported)."""
 
     has_box: bool
     detected: bool
@@ -79,6 +80,7 @@ class ViewOutcome:
     time_s: float
     distance: float
     rim_visible: float
+    reason: str = ""
 
 
 def pose_error(T_est: np.ndarray, T_true: np.ndarray) -> tuple[float, float]:
@@ -352,6 +354,45 @@ def place_free_view(
     return False
 
 
+DISTANCE_BINS = (0.7, 1.0, 1.5, 1.8, 2.0)
+"""Bin edges (m) of the failure buckets by distance."""
+VISIBILITY_BINS = (0.7, 0.8, 0.9, 1.0)
+"""Bin edges of the failure buckets by unoccluded rim share (the last bin is exactly 1)."""
+
+
+def failure_buckets(failed: list[ViewOutcome]) -> dict[str, dict[str, int]]:
+    """Counts of failed box views by distance bin, by unoccluded rim share and by kind: a
+    missed view by the detector's reason, a detected one as ``inaccurate`` (the top detection
+    is the box, outside the error bounds) or ``wrong_place`` (farther than ``NMS_DISTANCE``)."""
+    by_dist: dict[str, int] = {}
+    by_vis: dict[str, int] = {}
+    by_kind: dict[str, int] = {}
+    for o in failed:
+        k = int(np.clip(np.searchsorted(DISTANCE_BINS, o.distance) - 1, 0, len(DISTANCE_BINS) - 2))
+        key = f"{DISTANCE_BINS[k]:.1f}-{DISTANCE_BINS[k + 1]:.1f} m"
+        by_dist[key] = by_dist.get(key, 0) + 1
+        if o.rim_visible >= 1.0:
+            vkey = "1.0"
+        else:
+            j = int(
+                np.clip(np.searchsorted(VISIBILITY_BINS, o.rim_visible, side="right") - 1, 0, 2)
+            )
+            vkey = f"{VISIBILITY_BINS[j]:.1f}-{VISIBILITY_BINS[j + 1]:.1f}"
+        by_vis[vkey] = by_vis.get(vkey, 0) + 1
+        if not o.detected:
+            kind = o.reason
+        elif o.position_error > NMS_DISTANCE:
+            kind = "wrong_place"
+        else:
+            kind = "inaccurate"
+        by_kind[kind] = by_kind.get(kind, 0) + 1
+    return {
+        "distance": dict(sorted(by_dist.items())),
+        "rim_visible": dict(sorted(by_vis.items())),
+        "kind": dict(sorted(by_kind.items())),
+    }
+
+
 def run(n: int | None, seed: int, console: Console) -> SuiteResult:
     """``n`` box views (default 500: 2.5–6.5 min on one core here) and ``n`` × ``BOX_FREE_SHARE``
     box-free views, all drawn from seed ``seed``."""
@@ -409,7 +450,10 @@ def run(n: int | None, seed: int, console: Console) -> SuiteResult:
                 np.linalg.norm(d.T_world_box[:3, 3] - truth.T_world_box[:3, 3]) > NMS_DISTANCE
                 for d in res.detections
             ]
-            outcomes.append(ViewOutcome(has_box, res.ok, int(sum(far)), dp, dr, cpu, dist, vis))
+            reason = res.no_detection.reason.value if res.no_detection is not None else ""
+            outcomes.append(
+                ViewOutcome(has_box, res.ok, int(sum(far)), dp, dr, cpu, dist, vis, reason)
+            )
         sim.close()
         done = len(outcomes)
         console.print(f"containers: world {k}, {done}/{n + n_free} views")
@@ -460,6 +504,7 @@ def run(n: int | None, seed: int, console: Console) -> SuiteResult:
         "world_build_s": summary(build_s),
         "worlds": k,
         "wall_s": time.perf_counter() - t_start,
+        "failure_buckets": failure_buckets([o for o in box if o not in ok]),
         "failures": [
             {
                 "distance_m": o.distance,
@@ -467,6 +512,7 @@ def run(n: int | None, seed: int, console: Console) -> SuiteResult:
                 "detected": o.detected,
                 "position_error_mm": o.position_error * 1e3,
                 "rotation_error_deg": o.rotation_error_deg,
+                "reason": o.reason,
             }
             for o in box
             if o not in ok

@@ -69,6 +69,16 @@ def rim_edges(model: ContainerModel) -> F64:
     return np.array(out)
 
 
+def rim_half_sizes(model: ContainerModel) -> F64:
+    """Half length and half width (m) of the outer and of the inner rim rectangle, (2, 2)."""
+    return np.array(
+        [
+            [model.outer_length / 2, model.outer_width / 2],
+            [model.inner_length / 2, model.inner_width / 2],
+        ]
+    )
+
+
 def rim_spacings_x(model: ContainerModel) -> tuple[float, float, float]:
     """Distances (m) between the two rim edges along y that face each other across x:
     outer–outer, inner–inner, outer–inner."""

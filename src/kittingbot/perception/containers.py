@@ -4,7 +4,12 @@ Stages (each a function of its own):
 
 1. :func:`~kittingbot.perception.edges.detect_edges` — colour, occluding and crease edge points.
 2. :func:`~kittingbot.perception.lines.detect_lines` — sequential RANSAC lines on the edge
-   points after a voxel downsampling.
+   points after a voxel downsampling. Beyond the paper, the lines are found in the edge points
+   with their depth smoothed over their own surface
+   (:func:`~kittingbot.perception.edges.smoothed_points`): at 1.5–2 m single depths scatter by
+   about a centimetre, and the rim's edges fell apart into pieces. The measured points are kept
+   for the scoring and the registration, since the smoothing is biased by a few mm where the
+   surface folds.
 3. :func:`~kittingbot.perception.lines.connected_segments` and
    :func:`~kittingbot.perception.lines.filter_by_length` (the paper's line validation) —
    connected segments, duplicates of one edge merged; per model, a segment must be at most
@@ -18,16 +23,20 @@ Stages (each a function of its own):
    hash set of sorted segment indices makes sure no tuple is examined twice. When a rim edge is
    hidden, three segments (a parallel pair and one perpendicular edge, a "U") are sampled too,
    in a random order that favours long segments; any 3-subset of a 4-tuple that fitted the model
-   counts as examined. Each tuple gives one to four initial
-   poses (which rectangle, outer or inner, each edge belongs to).
+   counts as examined. Each tuple gives one to four initial poses (which rectangle, outer or
+   inner, each edge belongs to).
 5. Registration: the initial poses are scored by the confidence c = |C| / |P| (model points with
-   an edge point within ε_d), the best few are refined by point-to-point ICP of the tuple's
-   inliers against the model points (sampled once per model), rescored, and non-maximum
-   suppression keeps one detection per container. A last ICP with the edge points near the rim,
-   the best of that pose and its shifts by one wall thickness (:func:`resolve_wall_shift`), a
-   plane fit to the depth of the rim's top face (:func:`refine_rim_plane`, for tilt and height)
-   and the colour edges cast onto that plane (:func:`refine_rim_in_plane`, for x, y and yaw)
-   give the mm-level pose; detections below ``min_confidence`` are dropped. Unlike the
+   an edge point within ε_d, P sampled once per model), the best few are refined by
+   point-to-point ICP of the tuple's inliers against the rim (its closest point in closed form,
+   :func:`~kittingbot.perception.icp.icp_to_rectangles`), rescored, and non-maximum
+   suppression keeps one detection per container. The best ``max_final`` candidates scoring at
+   least ``min_refine_confidence`` get the final refinement, and the threshold applies to its
+   result: a last ICP with the edge points near the rim, the best of that pose and its shifts
+   by one wall thickness (:func:`resolve_wall_shift`), a plane fit to the depth of the rim's
+   top face (:func:`refine_rim_plane`, for tilt and height), a search of the in-plane offset
+   (:func:`search_rim_offset`) and the colour edges cast onto that plane
+   (:func:`refine_rim_in_plane`, for x, y and yaw) give the mm-level pose; detections below
+   ``min_confidence`` are dropped. Unlike the
    paper, |P| leaves out model points hidden behind a nearer surface (an arm over the rim), down
    to a floor of ``min_visible`` · |P|; otherwise an occluded box loses confidence in proportion
    to the occlusion and a worker's arm would hide it. Also beyond the paper, a detection needs
@@ -50,6 +59,7 @@ from itertools import combinations
 
 import cv2
 import numpy as np
+from numba import njit
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
@@ -61,12 +71,19 @@ from kittingbot.perception.container_model import (
     longest_rim_edge,
     model_cloud,
     rim_edges,
+    rim_half_sizes,
     rim_spacings_x,
     rim_spacings_y,
     shortest_rim_edge,
 )
-from kittingbot.perception.edges import EdgeKind, EdgeParams, EdgePoints, detect_edges
-from kittingbot.perception.icp import icp_point_to_point
+from kittingbot.perception.edges import (
+    EdgeKind,
+    EdgeParams,
+    EdgePoints,
+    detect_edges,
+    smoothed_points,
+)
+from kittingbot.perception.icp import icp_to_rectangles
 from kittingbot.perception.lines import (
     LineParams,
     LineSegment,
@@ -93,11 +110,14 @@ class DetectorParams:
     refined by ICP, at most ``refined_per_place`` near one place, none with a quick score below
     ``min_prescore``. ``model_spacing``: model point spacing. ``icp_max_dist``: ICP match radius
     (first, last iteration), ``icp_iterations`` at most. ``eps_confidence``: ε_d of the
-    confidence. ``min_confidence``: detections below are not reported. ``refine_radius``: edge
+    confidence. ``min_confidence``: detections below are not reported; ``max_final`` candidates
+    with at least ``min_refine_confidence`` are refined before that test. ``refine_radius``: edge
     points this close to the rim join the final ICP (at most about 2 × ``max_refine_points`` of
     them, ``refine_iterations``). ``plane_band``/``plane_margin``: depth points of the rim's top
-    face used by :func:`refine_rim_plane`. ``min_edge_points``: fewer edge points in the frame
-    means no detection. ``min_model_px``: a model must span at least this many pixels.
+    face used by :func:`refine_rim_plane`, on every ``plane_stride``-th pixel and row.
+    ``offset_range``/``offset_step``/``offset_tol``: shifts searched by
+    :func:`search_rim_offset` and its match distance. ``min_edge_points``: fewer edge points in
+    the frame means no detection. ``min_model_px``: a model must span at least this many pixels.
     ``nms_fraction``: detections closer than this × the outer width are one container.
     ``min_visible``: the confidence divides by at least this share of the model points even when
     fewer are visible (see :func:`confidences`). ``min_rim_support``: a detection needs at least
@@ -107,9 +127,10 @@ class DetectorParams:
     ``rim_depth_tol``/``rim_iterations``: the in-plane fit of the colour edges
     (:func:`refine_rim_in_plane`).
 
-    Tuned on twin renders (noisy PTSS frames at 1–2 m, seeds apart from the benchmark's): Canny
-    20/60 instead of the edge module's 30/90 and ``min_confidence`` 0.55 instead of 0.7, since a
-    true rim at 1.5–2 m scores only 0.5–0.7 under the depth noise.
+    Tuned on twin renders (noisy PTSS frames at 1–2 m, suite seeds 7 and 11, apart from the
+    benchmark's 0): Canny 20/60 instead of the edge module's 30/90 and ``min_confidence`` 0.5
+    instead of 0.7, since a true rim at 1.5–2 m scores only 0.5–0.7 under the depth noise
+    (box-free views of those seeds stay below 0.4).
     """
 
     edges: EdgeParams = field(default_factory=lambda: EdgeParams(canny_low=20.0, canny_high=60.0))
@@ -123,19 +144,22 @@ class DetectorParams:
     max_tuples: int = 150
     max_tuples_3: int = 60
     max_draws: int = 3000
-    max_refined: int = 8
+    max_refined: int = 4
     refined_per_place: int = 2
     min_prescore: float = 0.4
-    model_spacing: float = 0.005
+    model_spacing: float = 0.008
     icp_max_dist: tuple[float, float] = (0.025, 0.008)
-    icp_iterations: int = 15
+    icp_iterations: int = 10
     eps_confidence: float = 0.008
-    min_confidence: float = 0.55
+    min_confidence: float = 0.5
+    min_refine_confidence: float = 0.45
+    max_final: int = 4
     refine_radius: float = 0.012
     max_refine_points: int = 600
     refine_iterations: int = 8
     plane_band: float = 0.012
     plane_margin: float = 0.004
+    plane_stride: int = 2
     min_edge_points: int = 50
     min_model_px: float = 40.0
     nms_fraction: float = 0.5
@@ -144,6 +168,9 @@ class DetectorParams:
     min_rim_support: float = 0.4
     rim_depth_tol: float = 0.03
     rim_iterations: int = 3
+    offset_range: float = 0.03
+    offset_step: float = 0.001
+    offset_tol: float = 0.0025
 
 
 class NoDetectionReason(StrEnum):
@@ -541,6 +568,52 @@ def confidence(T_world_box: F64, cloud: ModelCloud, evidence: Evidence) -> float
     return float(confidences(T_world_box[None], cloud.points_box, evidence, eps)[0])
 
 
+@njit(cache=True)
+def _pose_points_kernel(
+    Ts_world_box: F64,
+    points_box: F64,
+    T_cam_world: F64,
+    depth: NDArray[np.float32],
+    fx: float,
+    fy: float,
+    cx: float,
+    cy: float,
+    jump_a: float,
+    jump_b: float,
+    p_world: F64,
+    hidden: NDArray[np.bool_],
+) -> None:
+    """Model points of each pose in world (k·m, 3) and whether the camera cannot see them
+    (outside the image, behind it, or measured nearer by more than τ(z) = a + b z²)."""
+    h, w = depth.shape
+    k, m = Ts_world_box.shape[0], points_box.shape[0]
+    for i in range(k):
+        T = Ts_world_box[i]
+        for j in range(m):
+            q = i * m + j
+            for r in range(3):
+                p_world[q, r] = (
+                    T[r, 0] * points_box[j, 0]
+                    + T[r, 1] * points_box[j, 1]
+                    + T[r, 2] * points_box[j, 2]
+                    + T[r, 3]
+                )
+            x, y, z = p_world[q, 0], p_world[q, 1], p_world[q, 2]
+            pz = T_cam_world[2, 0] * x + T_cam_world[2, 1] * y + T_cam_world[2, 2] * z
+            pz += T_cam_world[2, 3]
+            hidden[q] = True
+            if pz <= 0.0:
+                continue
+            px = T_cam_world[0, 0] * x + T_cam_world[0, 1] * y + T_cam_world[0, 2] * z
+            py = T_cam_world[1, 0] * x + T_cam_world[1, 1] * y + T_cam_world[1, 2] * z
+            u = np.round(fx * (px + T_cam_world[0, 3]) / pz + cx)
+            v = np.round(fy * (py + T_cam_world[1, 3]) / pz + cy)
+            if u < 0 or u >= w or v < 0 or v >= h:
+                continue
+            zm = depth[int(v), int(u)]
+            hidden[q] = zm < pz - (jump_a + jump_b * pz * pz)
+
+
 def confidences(Ts_world_box: F64, points_box: F64, evidence: Evidence, eps: float) -> F64:
     """Confidence (k,) of k poses (k, 4, 4) for model points P (m, 3) in the box frame.
 
@@ -551,20 +624,26 @@ def confidences(Ts_world_box: F64, points_box: F64, evidence: Evidence, eps: flo
     little that is left.
     """
     k, m = Ts_world_box.shape[0], points_box.shape[0]
-    p = np.einsum("kij,mj->kmi", Ts_world_box[:, :3, :3], points_box) + Ts_world_box[:, None, :3, 3]
-    p = p.reshape(-1, 3)
+    info, prm = evidence.info, evidence.params
+    p = np.empty((k * m, 3))
+    hidden = np.empty(k * m, dtype=np.bool_)
+    _pose_points_kernel(
+        np.ascontiguousarray(Ts_world_box, dtype=np.float64),
+        np.ascontiguousarray(points_box, dtype=np.float64),
+        evidence.T_cam_world,
+        evidence.depth,
+        info.fx,
+        info.fy,
+        info.cx,
+        info.cy,
+        prm.edges.jump_abs,
+        prm.edges.jump_quad,
+        p,
+        hidden,
+    )
     d, _ = evidence.edge_tree.query(p, distance_upper_bound=eps)
     hit = np.isfinite(d).reshape(k, m)
-    info, prm = evidence.info, evidence.params
-    pc = transform_points(evidence.T_cam_world, p)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        u = np.round(info.fx * pc[:, 0] / pc[:, 2] + info.cx)
-        v = np.round(info.fy * pc[:, 1] / pc[:, 2] + info.cy)
-    inside = (pc[:, 2] > 0) & (u >= 0) & (u < info.width) & (v >= 0) & (v < info.height)
-    z = np.full(p.shape[0], np.nan)
-    z[inside] = evidence.depth[v[inside].astype(int), u[inside].astype(int)]
-    tau = prm.edges.jump_abs + prm.edges.jump_quad * pc[:, 2] ** 2
-    hidden = (~inside | (z < pc[:, 2] - tau)).reshape(k, m)
+    hidden = hidden.reshape(k, m)
     n_vis = (~hidden).sum(axis=1)
     n_hit = (hit & ~hidden).sum(axis=1)
     return n_hit / np.maximum(n_vis, max(prm.min_visible * m, 1.0))
@@ -661,8 +740,8 @@ def register_candidates(
         k, T0 = owner[i], Ts[i]
         tup = tuples[k]
         src = points[np.concatenate([segments[s].inliers for s in tup.segments])]
-        res = icp_point_to_point(
-            src, cloud.tree, invert(T0), params.icp_max_dist, params.icp_iterations
+        res = icp_to_rectangles(
+            src, rim_half_sizes(cloud.model), invert(T0), params.icp_max_dist, params.icp_iterations
         )
         if res.n_matches == 0:
             continue
@@ -691,7 +770,9 @@ def refine_with_edges(
     p_box = p_box[:: max(1, p_box.shape[0] // params.max_refine_points)]
     if p_box.shape[0] < 10:
         return T_world_box, float("nan"), int(p_box.shape[0])
-    res = icp_point_to_point(p_box, cloud.tree, np.eye(4), (r, r / 2), params.refine_iterations)
+    res = icp_to_rectangles(
+        p_box, rim_half_sizes(m), np.eye(4), (r, r / 2), params.refine_iterations
+    )
     if res.n_matches == 0:
         return T_world_box, float("nan"), 0
     return T_world_box @ invert(res.T_target_source), res.rms, res.n_matches
@@ -719,12 +800,12 @@ def refine_rim_plane(
     uv = info.project(corners)
     u0, v0 = np.clip(np.floor(uv.min(axis=0)).astype(int), 0, [info.width, info.height])
     u1, v1 = np.clip(np.ceil(uv.max(axis=0)).astype(int) + 1, 0, [info.width, info.height])
-    z = frame.depth[v0:v1, u0:u1].astype(np.float64)
+    st = params.plane_stride
+    z = frame.depth[v0:v1:st, u0:u1:st].astype(np.float64)
     vv, uu = np.nonzero(np.isfinite(z))
     zz = z[vv, uu]
-    p_cam = np.stack(
-        [(uu + u0 - info.cx) / info.fx * zz, (vv + v0 - info.cy) / info.fy * zz, zz], axis=1
-    )
+    uu, vv = uu * st + u0, vv * st + v0
+    p_cam = np.stack([(uu - info.cx) / info.fx * zz, (vv - info.cy) / info.fy * zz, zz], axis=1)
     p = transform_points(invert(T_cam_box), p_cam)
     m = params.plane_margin
     ax, ay = np.abs(p[:, 0]), np.abs(p[:, 1])
@@ -779,6 +860,98 @@ def resolve_wall_shift(T_world_box: F64, cloud: ModelCloud, evidence: Evidence) 
     return T_world_box if c[best] <= c[4] else Ts[best]
 
 
+def _cast_on_rim_plane(T_world_box: F64, frame: RGBDFrame, uv: F64) -> F64:
+    """Points (k, 2) in the box frame where the rays of pixels ``uv`` (n, 2) meet the rim plane
+    z = 0 in front of the camera (rays parallel to it or behind it are left out)."""
+    info = frame.info
+    rays_cam = np.column_stack(
+        [(uv[:, 0] - info.cx) / info.fx, (uv[:, 1] - info.cy) / info.fy, np.ones(uv.shape[0])]
+    )
+    T_box_cam = invert(T_world_box) @ frame.T_world_cam
+    o = T_box_cam[:3, 3]
+    d = rays_cam @ T_box_cam[:3, :3].T
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = -o[2] / d[:, 2]
+    ok = np.isfinite(t) & (t > 0)
+    return o[None, :2] + t[ok, None] * d[ok, :2]
+
+
+def _rim_top_support(
+    T_world_box: F64, frame: RGBDFrame, p_box: F64, params: DetectorParams
+) -> NDArray[np.bool_]:
+    """Which points ``p_box`` (m, 3) of the box frame are measured where they are (m,) bool: in
+    the image, with a measured depth within ``plane_band`` + 0.004 z² (m, about 3 σ_z of the
+    PTSS) of their own depth z."""
+    info = frame.info
+    pc = transform_points(invert(frame.T_world_cam) @ T_world_box, p_box)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = np.round(info.fx * pc[:, 0] / pc[:, 2] + info.cx)
+        v = np.round(info.fy * pc[:, 1] / pc[:, 2] + info.cy)
+    inside = (pc[:, 2] > 0) & (u >= 0) & (u < info.width) & (v >= 0) & (v < info.height)
+    z = np.full(p_box.shape[0], np.nan)
+    z[inside] = frame.depth[v[inside].astype(int), u[inside].astype(int)]
+    with np.errstate(invalid="ignore"):
+        return np.abs(z - pc[:, 2]) < params.plane_band + 0.004 * pc[:, 2] ** 2
+
+
+def search_rim_offset(
+    T_world_box: F64,
+    model: ContainerModel,
+    frame: RGBDFrame,
+    edges: EdgePoints,
+    params: DetectorParams,
+) -> F64:
+    """The in-plane shift of the rim (x and y searched apart) best supported by the frame.
+
+    Beyond the paper: ICP of noisy edge points can stop about one wall thickness off, where the
+    nearest-edge matching of :func:`refine_rim_in_plane` then locks onto the wrong rim line. Here
+    the pixels of the colour and occluding edges within ``rim_depth_tol`` of the rim plane are
+    cast onto it (no depth noise), and for shifts up to ``offset_range`` (steps of
+    ``offset_step``) two supports are counted per axis: the share of cast points within
+    ``offset_tol`` of the shifted rim lines (normalized by the best shift), and the share of
+    points on the middle of the rim's top face whose measured depth lies on it (that tells the
+    true rim from the pose one wall off, where the inner and outer lines swap). The shift with
+    the largest sum wins, for y from the edges along x and for x from the edges along y.
+    """
+    sel = (edges.kinds & np.uint8(EdgeKind.COLOR | EdgeKind.OCCLUDING)) != 0
+    z_box = transform_points(invert(T_world_box), edges.points_world[sel])[:, 2]
+    uv = edges.pixels[sel][np.abs(z_box) < params.rim_depth_tol].astype(np.float64)
+    p = _cast_on_rim_plane(T_world_box, frame, uv)
+    if p.shape[0] < 30:
+        return T_world_box
+    hx, hy = model.outer_length / 2, model.outer_width / 2
+    ix, iy = model.inner_length / 2, model.inner_width / 2
+    shifts = np.arange(-params.offset_range, params.offset_range + 1e-9, params.offset_step)
+    s = np.linspace(-0.8, 0.8, 24)
+    best = np.zeros(2)
+    for axis in (1, 0):  # y from the edges along x, then x from the edges along y
+        h_out, h_in = (hy, iy) if axis == 1 else (hx, ix)
+        e_in = ix if axis == 1 else iy  # extent of the inner edges along the other axis
+        lines = np.array([-h_out, -h_in, h_in, h_out])
+        along = np.abs(p[:, 1 - axis]) < e_in - 0.02
+        q = p[along, axis]
+        if q.size < 10:
+            continue
+        # Cast points within offset_tol of the shifted lines, from the sorted offsets to them.
+        off = np.sort((q[:, None] - lines[None, :]).ravel())
+        n_edge = (
+            np.searchsorted(off, shifts + params.offset_tol)
+            - np.searchsorted(off, shifts - params.offset_tol)
+        ).astype(np.float64)
+        # Middle of the rim's top face on both sides, at the shifted pose.
+        mid = 0.5 * (h_out + h_in)
+        pts = np.zeros((shifts.size, 2 * s.size, 3))
+        pts[:, :, 1 - axis] = np.concatenate([s, s])[None, :] * e_in
+        pts[:, :, axis] = np.repeat([-mid, mid], s.size)[None, :] + shifts[:, None]
+        on = _rim_top_support(T_world_box, frame, pts.reshape(-1, 3), params)
+        surface = on.reshape(shifts.size, -1).mean(axis=1)
+        score = n_edge / max(float(n_edge.max()), 1.0) + surface
+        best[axis] = shifts[int(np.argmax(score))]
+    T_corr = np.eye(4)
+    T_corr[:2, 3] = best
+    return T_world_box @ T_corr
+
+
 def refine_rim_in_plane(
     T_world_box: F64,
     model: ContainerModel,
@@ -805,10 +978,6 @@ def refine_rim_in_plane(
     colour = (edges.kinds & np.uint8(EdgeKind.COLOR)) != 0
     z_box = transform_points(invert(T_world_box), edges.points_world[colour])[:, 2]
     uv = edges.pixels[colour][np.abs(z_box) < params.rim_depth_tol].astype(np.float64)
-    info = frame.info
-    rays_cam = np.column_stack(
-        [(uv[:, 0] - info.cx) / info.fx, (uv[:, 1] - info.cy) / info.fy, np.ones(uv.shape[0])]
-    )
     hx, hy = model.outer_length / 2, model.outer_width / 2
     ix, iy = model.inner_length / 2, model.inner_width / 2
     lines_x = np.array([-hy, -iy, iy, hy])  # y of the rim edges along x
@@ -816,13 +985,7 @@ def refine_rim_in_plane(
     n_used = 0
     radius = params.refine_radius
     for _ in range(params.rim_iterations):
-        T_box_cam = invert(T_world_box) @ frame.T_world_cam
-        o = T_box_cam[:3, 3]
-        d = rays_cam @ T_box_cam[:3, :3].T
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = -o[2] / d[:, 2]
-        ok = np.isfinite(t) & (t > 0)
-        p = o[None, :2] + t[ok, None] * d[ok, :2]
+        p = _cast_on_rim_plane(T_world_box, frame, uv)
         # Offsets across the nearest edge along x (for |x| inside that edge) and along y.
         rx = p[:, 1:2] - lines_x[None, :]
         rx[np.abs(p[:, 0:1]) > np.where(np.abs(lines_x) > iy, hx, ix)[None, :] + radius] = np.inf
@@ -933,7 +1096,8 @@ def detect_containers(
         )
     ds = voxel_downsample(edges.points_world, params.voxel)
     points = np.ascontiguousarray(edges.points_world[ds])
-    lines = detect_lines(points, params.lines, rng)
+    points_fit = smoothed_points(frame, edges, ds, params.edges)
+    lines = detect_lines(points_fit, params.lines, rng)
     t_lines = time.perf_counter()
 
     evidence = Evidence(cKDTree(points), frame.depth, info, invert(frame.T_world_cam), params)
@@ -943,7 +1107,7 @@ def detect_containers(
     candidates: list[_Candidate] = []
     n_tuples = 0
     t_tuples = 0.0
-    connected = connected_segments(points, lines, seg_params)
+    connected = connected_segments(points_fit, lines, seg_params)
     listed: set[int] = set()
     for model in fitting:
         segs = filter_by_length(
@@ -984,8 +1148,9 @@ def detect_containers(
     detections: list[ContainerDetection] = []
     widths: list[float] = []
     best_conf = max(c.confidence for c in candidates)
+    n_final = 0
     for cand in sorted(candidates, key=lambda c: -c.confidence):
-        if cand.confidence < params.min_confidence:
+        if cand.confidence < params.min_refine_confidence or n_final >= params.max_final:
             break
         centre = cand.T_world_box[:3, 3]
         if any(
@@ -994,15 +1159,15 @@ def detect_containers(
             for d, w in zip(detections, widths, strict=True)
         ):
             continue
+        n_final += 1
         cloud = model_cloud(cand.model, params.model_spacing)
         T, rms, n_pts = refine_with_edges(cand.T_world_box, cloud, edges.points_world, params)
         T = resolve_wall_shift(T, cloud, evidence)
         T, _ = refine_rim_plane(T, cand.model, frame, params)
+        T = search_rim_offset(T, cand.model, frame, edges, params)
         T, _ = refine_rim_in_plane(T, cand.model, frame, edges, params)
-        T_shift = resolve_wall_shift(T, cloud, evidence)
-        if T_shift is not T:
-            T, _ = refine_rim_in_plane(T_shift, cand.model, frame, edges, params)
         conf = confidence(T, cloud, evidence)
+        best_conf = max(best_conf, conf)
         if (
             conf < params.min_confidence
             or rim_support(T, cloud, evidence) < params.min_rim_support

@@ -26,7 +26,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from kittingbot.core.records import CameraInfo, RGBDFrame
-from kittingbot.core.transforms import transform_points
+from kittingbot.core.transforms import invert, transform_points
 
 F64 = NDArray[np.float64]
 BoolImage = NDArray[np.bool_]
@@ -51,7 +51,8 @@ class EdgeParams:
     minimum λ_min / trace for a crease. ``smooth_radius`` (px): half size of the box filter
     applied to the depth before the covariances. ``min_valid_fraction``: share of valid depths
     a window needs. ``crease_stride``: creases are evaluated on this pixel grid.
-    ``z_min``/``z_max`` (m): depths outside are ignored.
+    ``z_min``/``z_max`` (m): depths outside are ignored. ``depth_fit_radius`` (px) and
+    ``depth_fit_min``: window half size and least number of depths of :func:`smoothed_points`.
     """
 
     canny_low: float = 30.0
@@ -65,6 +66,8 @@ class EdgeParams:
     min_valid_fraction: float = 0.7
     z_min: float = 0.2
     z_max: float = 5.0
+    depth_fit_radius: int = 3
+    depth_fit_min: int = 8
 
 
 @dataclass(frozen=True)
@@ -267,36 +270,155 @@ def crease_edges(
     return convex[:h, :w], concave[:h, :w]
 
 
+@njit(cache=True)
+def _plane_at_centre(
+    du: F64, dv: F64, zz: F64, keep: NDArray[np.bool_], n: int, min_count: int
+) -> tuple[bool, float, float, float]:
+    """Least-squares plane zz = c0 + c1 du + c2 dv over the kept samples; (ok, c0, c1, c2)."""
+    s00 = s01 = s02 = s11 = s12 = s22 = t0 = t1 = t2 = 0.0
+    for q in range(n):
+        if keep[q]:
+            s00 += 1.0
+            s01 += du[q]
+            s02 += dv[q]
+            s11 += du[q] * du[q]
+            s12 += du[q] * dv[q]
+            s22 += dv[q] * dv[q]
+            t0 += zz[q]
+            t1 += du[q] * zz[q]
+            t2 += dv[q] * zz[q]
+    if s00 < min_count:
+        return False, 0.0, 0.0, 0.0
+    # Cramer's rule on the symmetric 3 × 3 normal equations.
+    m00 = s11 * s22 - s12 * s12
+    m01 = s02 * s12 - s01 * s22
+    m02 = s01 * s12 - s02 * s11
+    det = s00 * m00 + s01 * m01 + s02 * m02
+    if abs(det) < 1e-9:
+        return False, 0.0, 0.0, 0.0
+    c0 = (t0 * m00 + t1 * m01 + t2 * m02) / det
+    c1 = (t0 * m01 + t1 * (s00 * s22 - s02 * s02) + t2 * (s01 * s02 - s00 * s12)) / det
+    c2 = (t0 * m02 + t1 * (s02 * s01 - s00 * s12) + t2 * (s00 * s11 - s01 * s01)) / det
+    return True, c0, c1, c2
+
+
+@njit(cache=True)
+def _fit_depth_kernel(
+    z: F64,
+    vs: NDArray[np.int64],
+    us: NDArray[np.int64],
+    z_ref: F64,
+    r: int,
+    a: float,
+    b: float,
+    min_count: int,
+    out: F64,
+) -> None:
+    """Depth of each pixel (vs[k], us[k]) from a least-squares plane z = c0 + c1 du + c2 dv over
+    the valid window depths within τ(z_ref) = a + b z_ref² of ``z_ref[k]``, refitted once
+    without residuals beyond 2.5 × their RMS; ``out[k]`` keeps ``z_ref[k]`` with too few."""
+    h, w = z.shape
+    nmax = (2 * r + 1) ** 2
+    du = np.empty(nmax)
+    dv = np.empty(nmax)
+    zz = np.empty(nmax)
+    keep = np.empty(nmax, dtype=np.bool_)
+    for k in range(vs.size):
+        out[k] = z_ref[k]
+        zr = z_ref[k]
+        if not np.isfinite(zr):
+            continue
+        tau = a + b * zr * zr
+        n = 0
+        for i in range(max(vs[k] - r, 0), min(vs[k] + r + 1, h)):
+            for j in range(max(us[k] - r, 0), min(us[k] + r + 1, w)):
+                zij = z[i, j]
+                if np.isfinite(zij) and abs(zij - zr) < tau:
+                    du[n] = j - us[k]
+                    dv[n] = i - vs[k]
+                    zz[n] = zij - zr
+                    keep[n] = True
+                    n += 1
+        ok, c0, c1, c2 = _plane_at_centre(du, dv, zz, keep, n, min_count)
+        if not ok:
+            continue
+        ss = 0.0
+        for q in range(n):
+            e = zz[q] - c0 - c1 * du[q] - c2 * dv[q]
+            ss += e * e
+        lim = 6.25 * ss / n
+        for q in range(n):
+            e = zz[q] - c0 - c1 * du[q] - c2 * dv[q]
+            keep[q] = e * e <= lim
+        ok, c0, c1, c2 = _plane_at_centre(du, dv, zz, keep, n, min_count)
+        if ok:
+            out[k] = zr + c0
+
+
+def smoothed_points(
+    frame: RGBDFrame, edges: EdgePoints, idx: NDArray[np.int64], params: EdgeParams
+) -> F64:
+    """Edge points ``idx`` (k,) of ``edges`` (world, m) with their depth taken from a plane
+    fitted to the valid depths of their own surface: those within τ(z) of the point's measured
+    depth z in its (2r + 1)² window (r = ``depth_fit_radius``), one trimmed refit; points with
+    fewer than ``depth_fit_min`` such depths keep theirs. Returns (k, 3) in world.
+
+    Beyond the paper: at 1.5–2 m a Kinect-class depth has σ_z ≈ 6 mm and disparity steps of
+    about 1 cm, so single edge pixels scatter far more than the RANSAC inlier distance; the fit
+    averages a few dozen pixels. Where the surface folds (a convex rim edge) the plane is biased
+    by a few mm, so the smoothed points serve line finding and the measured ones the scoring.
+    """
+    T_cam_world = invert(frame.T_world_cam)
+    z_ref = transform_points(T_cam_world, edges.points_world[idx])[:, 2]
+    uv = edges.pixels[idx]
+    depth = frame.depth.astype(np.float64)
+    depth[~((depth > params.z_min) & (depth < params.z_max))] = np.nan
+    zz = np.empty(idx.size)
+    _fit_depth_kernel(
+        depth,
+        np.ascontiguousarray(uv[:, 1]),
+        np.ascontiguousarray(uv[:, 0]),
+        np.ascontiguousarray(z_ref),
+        params.depth_fit_radius,
+        params.jump_abs,
+        params.jump_quad,
+        params.depth_fit_min,
+        zz,
+    )
+    info = frame.info
+    p_cam = np.stack(
+        [(uv[:, 0] - info.cx) / info.fx * zz, (uv[:, 1] - info.cy) / info.fy * zz, zz], axis=1
+    )
+    return transform_points(frame.T_world_cam, p_cam)
+
+
 def detect_edges(frame: RGBDFrame, params: EdgeParams) -> EdgePoints:
     """Union of colour, occluding, convex and concave edges of ``frame`` as 3-D points in world."""
-    depth = frame.depth.astype(np.float64)
+    depth = frame.depth
     valid = np.isfinite(depth) & (depth > params.z_min) & (depth < params.z_max)
-    z = np.where(valid, depth, np.nan)
+    z = np.where(valid, depth, np.nan).astype(np.float64)
     near, touch = occluding_edges(z, params)
     canny = color_edges(frame.color, params)
     # A colour edge beside a discontinuity (or on a hole) takes the nearest depth around it.
-    z_inf = np.where(valid, z, np.inf).astype(np.float32)
-    z_min3 = cv2.erode(z_inf, np.ones((3, 3), np.uint8))
-    snap = (cv2.dilate(touch.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0) | ~valid
     vc, uc = np.nonzero(canny)
     zc = z[vc, uc]
+    snap = (cv2.dilate(touch.view(np.uint8), np.ones((3, 3), np.uint8)) > 0) | ~valid
     s = snap[vc, uc]
-    zc[s] = z_min3[vc[s], uc[s]]
-    zc[~(zc < params.z_max)] = np.nan  # no valid depth around (the border reads +max)
-    z_color = np.full(depth.shape, np.nan)
-    z_color[vc, uc] = zc
-    color_ok = np.isfinite(z_color)
+    z_inf = np.where(valid, depth, np.inf).astype(np.float32)
+    zc[s] = cv2.erode(z_inf, np.ones((3, 3), np.uint8))[vc[s], uc[s]]
+    color_ok = zc < params.z_max  # no valid depth around (the border reads +max)
     convex, concave = crease_edges(z, frame.info, params)
     k = 2 * params.crease_stride * (params.curvature_radius + params.smooth_radius) + 1
-    near_jump = cv2.dilate(touch.astype(np.uint8), np.ones((k, k), np.uint8)) > 0
-    kinds = np.zeros(depth.shape, np.uint8)
-    kinds[color_ok] |= np.uint8(EdgeKind.COLOR)
-    kinds[near] |= np.uint8(EdgeKind.OCCLUDING)
-    kinds[convex & ~near_jump] |= np.uint8(EdgeKind.CONVEX)
-    kinds[concave & ~near_jump] |= np.uint8(EdgeKind.CONCAVE)
+    near_jump = cv2.dilate(touch.view(np.uint8), np.ones((k, k), np.uint8)).view(np.bool_)
+    kinds = (
+        near.view(np.uint8) * np.uint8(EdgeKind.OCCLUDING)
+        | (convex & ~near_jump).view(np.uint8) * np.uint8(EdgeKind.CONVEX)
+        | (concave & ~near_jump).view(np.uint8) * np.uint8(EdgeKind.CONCAVE)
+    )
+    kinds[vc[color_ok], uc[color_ok]] |= np.uint8(EdgeKind.COLOR)
+    z[vc[color_ok], uc[color_ok]] = zc[color_ok]  # z is ours: colour edges take their depth
     v, u = np.nonzero(kinds)
-    zz = z_color[v, u]
-    zz = np.where(np.isfinite(zz), zz, z[v, u])
+    zz = z[v, u]
     info = frame.info
     p_cam = np.stack([(u - info.cx) / info.fx * zz, (v - info.cy) / info.fy * zz, zz], axis=1)
     return EdgePoints(

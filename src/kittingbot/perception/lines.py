@@ -6,7 +6,8 @@ it has enough inliers and remove them; it stops when too few points remain or no
 the minimum in ``max_failures`` fresh rounds in a row. Pairs farther apart than
 ``pair_max_dist`` (or closer than ``pair_min_dist``) are redrawn, which makes both points of a
 hypothesis likely to lie on the same edge; hypotheses are first scored on a random preview
-subset and only the best few on all points (preemptive RANSAC). The whole loop is one numba
+subset, the best few on a larger one and only the winner on all points (preemptive RANSAC).
+The whole loop is one numba
 kernel; its uniform draws come from the caller's ``np.random.Generator``, so a seed fixes the
 result.
 
@@ -31,9 +32,11 @@ class LineParams:
     """RANSAC settings.
 
     ``eps_d`` (m): inlier distance to the line. ``min_inliers``: a line needs at least this many.
-    ``min_points``: stop when fewer points remain. ``n_hypotheses`` per line, ``n_verified``
-    of them scored on all points after scoring on ``preview`` random points. ``pair_min_dist``
-    and ``pair_max_dist`` (m): distance range of the two points of a hypothesis. ``refits``:
+    ``min_points``: stop when fewer points remain. ``n_hypotheses`` per line are scored on
+    ``preview`` random points, the best ``n_verified`` of them on ``verify`` others, the winner
+    on all (a winner whose sampled share promises fewer than half of ``min_inliers`` fails).
+    ``pair_min_dist`` and ``pair_max_dist`` (m): distance range of the two points of a
+    hypothesis. ``refits``:
     least-squares refits of the best line. ``max_lines``: at most this many lines.
     ``max_failures``: stop after this many rounds in a row found no line (each round draws
     fresh hypotheses, so one unlucky round does not end the search).
@@ -45,9 +48,10 @@ class LineParams:
     n_hypotheses: int = 96
     n_verified: int = 4
     preview: int = 400
+    verify: int = 2000
     pair_min_dist: float = 0.03
     pair_max_dist: float = 0.25
-    refits: int = 2
+    refits: int = 1
     max_lines: int = 60
     max_failures: int = 3
 
@@ -87,24 +91,33 @@ class LineSegment:
         return 0.5 * (self.start + self.end)
 
 
-@njit(cache=True)
-def _count_inliers(points: F64, p0: F64, dirs: F64, eps2: float) -> I64:
-    """Number of points (n, 3) within sqrt(eps2) of each line (p0[k], dirs[k]) (k,)."""
+@njit(cache=True, fastmath=True)
+def _count_inliers(X: F64, Y: F64, Z: F64, p0: F64, dirs: F64, eps2: float) -> I64:
+    """Number of the points (X, Y, Z) (each (n,)) within sqrt(eps2) of each line (p0[k],
+    dirs[k]); the inner loop runs over contiguous coordinates so that it vectorizes."""
     k = p0.shape[0]
     counts = np.zeros(k, dtype=np.int64)
     for h in range(k):
         ax, ay, az = p0[h, 0], p0[h, 1], p0[h, 2]
         dx, dy, dz = dirs[h, 0], dirs[h, 1], dirs[h, 2]
         c = 0
-        for i in range(points.shape[0]):
-            vx, vy, vz = points[i, 0] - ax, points[i, 1] - ay, points[i, 2] - az
+        for i in range(X.size):
+            vx, vy, vz = X[i] - ax, Y[i] - ay, Z[i] - az
             cx = vy * dz - vz * dy
             cy = vz * dx - vx * dz
             cz = vx * dy - vy * dx
-            if cx * cx + cy * cy + cz * cz < eps2:
-                c += 1
+            c += cx * cx + cy * cy + cz * cz < eps2
         counts[h] = c
     return counts
+
+
+@njit(cache=True)
+def _gather(points: F64, idx: I64, X: F64, Y: F64, Z: F64) -> None:
+    """Coordinates of ``points[idx]`` into X, Y, Z (each at least idx.size long)."""
+    for k in range(idx.size):
+        X[k] = points[idx[k], 0]
+        Y[k] = points[idx[k], 1]
+        Z[k] = points[idx[k], 2]
 
 
 def fit_line(points: F64) -> tuple[F64, F64]:
@@ -146,17 +159,6 @@ def _fit_line_kernel(points: F64, idx: I64, c: F64, d: F64) -> None:
 
 
 @njit(cache=True)
-def _within(points: F64, idx: I64, c: F64, d: F64, eps2: float) -> NDArray[np.bool_]:
-    out = np.zeros(idx.size, dtype=np.bool_)
-    for i in range(idx.size):
-        v = points[idx[i]] - c
-        t = v[0] * d[0] + v[1] * d[1] + v[2] * d[2]
-        r0, r1, r2 = v[0] - t * d[0], v[1] - t * d[1], v[2] - t * d[2]
-        out[i] = r0 * r0 + r1 * r1 + r2 * r2 < eps2
-    return out
-
-
-@njit(cache=True)
 def _ransac_kernel(
     points: F64,
     U: F64,
@@ -166,37 +168,42 @@ def _ransac_kernel(
     n_hyp: int,
     n_verified: int,
     preview: int,
+    verify: int,
     dmin: float,
     dmax: float,
     refits: int,
     max_lines: int,
     max_failures: int,
 ) -> tuple[I64, F64, F64, int]:
-    """Sequential RANSAC; ``U`` (rounds, 16 n_hyp + preview) holds the uniform draws, one row
-    per round (a round finds one line or fails).
+    """Sequential RANSAC; ``U`` (rounds, 16 n_hyp + preview + verify) holds the uniform draws,
+    one row per round (a round finds one line or fails).
 
-    Returns a line label per point (−1: none), line points and directions (max_lines, 3) and the
-    number of lines.
+    All hypotheses are scored on ``preview`` random active points, the best ``n_verified`` on
+    ``verify`` others, and only the winner on all of them. Returns a line label per point (−1:
+    none), line points and directions (max_lines, 3) and the number of lines.
     """
     n = points.shape[0]
     label = np.full(n, -1, dtype=np.int64)
     line_p = np.zeros((max_lines, 3))
     line_d = np.zeros((max_lines, 3))
     act = np.arange(n)
+    na = n
     eps2 = eps * eps
     hp = np.zeros((n_hyp, 3))
     hd = np.zeros((n_hyp, 3))
+    sub = np.empty(max(preview, verify), dtype=np.int64)
+    X = np.empty(n)
+    Y = np.empty(n)
+    Z = np.empty(n)
+    inl = np.zeros(n, dtype=np.bool_)
     n_lines = 0
     c = np.zeros(3)
     d = np.zeros(3)
     fails = 0
     for rnd in range(U.shape[0]):
-        if n_lines >= max_lines or act.size < max(min_points, min_inliers):
-            break
-        if fails >= max_failures:
+        if n_lines >= max_lines or na < max(min_points, min_inliers) or fails >= max_failures:
             break
         u = U[rnd]
-        na = act.size
         nh = 0
         for t in range(8 * n_hyp):
             if nh == n_hyp:
@@ -212,36 +219,95 @@ def _ransac_kernel(
         if nh == 0:
             fails += 1
             continue
+        # Preemptive scoring: all hypotheses on a preview, the best few on a larger sample.
+        top = np.arange(nh)
         if na > preview:
-            sub = np.empty((preview, 3))
             for k in range(preview):
-                sub[k] = points[act[int(u[16 * n_hyp + k] * na)]]
-            top = np.argsort(-_count_inliers(sub, hp[:nh], hd[:nh], eps2))[:n_verified]
+                sub[k] = act[int(u[16 * n_hyp + k] * na)]
+            _gather(points, sub[:preview], X, Y, Z)
+            cnt = _count_inliers(X[:preview], Y[:preview], Z[:preview], hp[:nh], hd[:nh], eps2)
+            top = np.argsort(-cnt)[:n_verified]
+        if na > verify:
+            for k in range(verify):
+                sub[k] = act[int(u[16 * n_hyp + preview + k] * na)]
+            _gather(points, sub[:verify], X, Y, Z)
+            cnt = _count_inliers(X[:verify], Y[:verify], Z[:verify], hp[top], hd[top], eps2)
+            k_best = top[int(np.argmax(cnt))]
+            if cnt.max() * na < min_inliers * verify * 0.5:
+                fails += 1
+                continue
         else:
-            top = np.arange(nh)
-        full = _count_inliers(points[act], hp[top], hd[top], eps2)
-        k_best = int(np.argmax(full))
-        if full[k_best] < min_inliers:
-            fails += 1
-            continue
-        c[:] = hp[top[k_best]]
-        d[:] = hd[top[k_best]]
-        inl = _within(points, act, c, d, eps2)
+            _gather(points, act[:na], X, Y, Z)
+            cnt = _count_inliers(X[:na], Y[:na], Z[:na], hp[top], hd[top], eps2)
+            k_best = top[int(np.argmax(cnt))]
+        c[:] = hp[k_best]
+        d[:] = hd[k_best]
+        m = _mark_within(points, act, na, c, d, eps2, inl)
         for _ in range(refits):
-            if inl.sum() < 2:
+            if m < 2:
                 break
-            _fit_line_kernel(points, act[inl], c, d)
-            inl = _within(points, act, c, d, eps2)
-        if inl.sum() < min_inliers:
+            _fit_line_marked(points, act, na, inl, c, d)
+            m = _mark_within(points, act, na, c, d, eps2, inl)
+        if m < min_inliers:
             fails += 1
             continue
         fails = 0
-        label[act[inl]] = n_lines
+        # Label the inliers and compact the active set in place.
+        j = 0
+        for i in range(na):
+            q = act[i]
+            if inl[q]:
+                label[q] = n_lines
+            else:
+                act[j] = q
+                j += 1
+        na = j
         line_p[n_lines] = c
         line_d[n_lines] = d
         n_lines += 1
-        act = act[~inl]
     return label, line_p, line_d, n_lines
+
+
+@njit(cache=True)
+def _mark_within(
+    points: F64, act: I64, na: int, c: F64, d: F64, eps2: float, inl: NDArray[np.bool_]
+) -> int:
+    """Set ``inl[q]`` for the active points q = act[:na] within sqrt(eps2) of the line (c, d);
+    returns how many."""
+    m = 0
+    for i in range(na):
+        q = act[i]
+        vx, vy, vz = points[q, 0] - c[0], points[q, 1] - c[1], points[q, 2] - c[2]
+        t = vx * d[0] + vy * d[1] + vz * d[2]
+        r0, r1, r2 = vx - t * d[0], vy - t * d[1], vz - t * d[2]
+        inl[q] = r0 * r0 + r1 * r1 + r2 * r2 < eps2
+        m += inl[q]
+    return m
+
+
+@njit(cache=True)
+def _fit_line_marked(
+    points: F64, act: I64, na: int, inl: NDArray[np.bool_], c: F64, d: F64
+) -> None:
+    """Least-squares line (centroid ``c``, direction ``d``) of the marked active points."""
+    k = 0
+    c[:] = 0.0
+    for i in range(na):
+        q = act[i]
+        if inl[q]:
+            c += points[q]
+            k += 1
+    c /= k
+    cov = np.zeros((3, 3))
+    for i in range(na):
+        q = act[i]
+        if inl[q]:
+            v = points[q] - c
+            for a in range(3):
+                for b in range(3):
+                    cov[a, b] += v[a] * v[b]
+    _, vecs = np.linalg.eigh(cov)
+    d[:] = vecs[:, 2]
 
 
 def detect_lines(points: F64, params: LineParams, rng: np.random.Generator) -> tuple[Line3D, ...]:
@@ -250,7 +316,7 @@ def detect_lines(points: F64, params: LineParams, rng: np.random.Generator) -> t
     if points.shape[0] == 0:
         return ()
     rounds = params.max_lines + 4 * params.max_failures
-    U = rng.random((rounds, 16 * params.n_hypotheses + params.preview))
+    U = rng.random((rounds, 16 * params.n_hypotheses + params.preview + params.verify))
     label, lp, ld, n = _ransac_kernel(
         np.ascontiguousarray(points, dtype=np.float64),
         U,
@@ -260,6 +326,7 @@ def detect_lines(points: F64, params: LineParams, rng: np.random.Generator) -> t
         params.n_hypotheses,
         params.n_verified,
         params.preview,
+        params.verify,
         params.pair_min_dist,
         params.pair_max_dist,
         params.refits,
