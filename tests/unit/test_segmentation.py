@@ -185,7 +185,7 @@ def test_supports_are_found_one_segment_each() -> None:
     frame, masks, poses = support_scene((0, 2, 3, 5))
     res = segment_content(frame, T_WORLD_BOX, BOX, PartKind.SUPPORT, INSERT)
     assert res.ok and len(res.segments) == 4 and not res.unknown
-    assert min(_match(res.segments, masks)) > 0.8
+    assert min(_match(res.segments, masks)) > 0.9  # masks grown back over dropouts and edges
     for s in res.segments:
         assert s.kind is PartKind.SUPPORT
         # the long axis runs along the slot (container y) and the centroid lies on a slot
@@ -199,7 +199,7 @@ def test_pipes_are_separated_and_an_occluded_hose_is_joined() -> None:
     frame, masks, _ = pipe_scene()
     res = segment_content(frame, T_WORLD_BOX, BOX, PartKind.PIPE)
     assert res.ok and len(res.segments) == 3
-    assert min(_match(res.segments, masks)) > 0.7
+    assert min(_match(res.segments, masks)) > 0.9  # creases between hoses given back
     assert res.segments[0].top_z_box > res.segments[1].top_z_box  # highest first
     top = res.segments[0]
     assert top.centre_line is not None and top.cylinders

@@ -3,11 +3,15 @@
 Scene ``seed + k`` (seeded, reproducible): kind by ``k % 3`` (ES1, ES2, pipes); supports 1 … all
 slots (seeded slots, lean, shift and yaw; the rest empty), or 1 … ``MAX_PIPES`` pipes dropped in
 a pile, in a :class:`FreeGripperWorld` (KLT 6147 on a table, free gripper with the robot's wrist
-camera). The gripper is put at :func:`observation_pose` above the true box pose (container
-detection is judged by its own suite); the wrist frame is rendered and corrupted with the wrist
-camera's noise model (material per pixel as in ``sim/simulation.py``), then segmented and
-grasped with the mission's code (timed: segmentation + grasp planning per view, after JIT
-warm-up). Ground truth: per-part masks from the segmentation render.
+camera). The robot's estimate of the box pose before it looks (PTSS detection, base
+localization) is the true pose off by up to ``PRIOR_POSITION_ERROR`` and ``PRIOR_YAW_ERROR``;
+the wrist camera looks from :func:`detection_pose` above that estimate, the container detector
+(:func:`detect_containers`) finds the box in that noisy wrist frame, and from the detected pose
+the gripper moves to :func:`observation_pose`. That second wrist frame is segmented and grasped
+with the mission's code and the detected box pose (timed: segmentation + grasp planning per
+view, after JIT warm-up). Frames are rendered and corrupted by ``sim.wrist_views`` with the
+wrist camera's noise model; ground truth: per-part masks from the segmentation render. A scene
+whose box is not detected counts its visible parts as missed and its grasp as failed.
 
 * ``segmentation_precision``/``_recall``: a visible part (≥ ``MIN_VISIBLE_PX`` px) is found
   when a part segment has IoU ≥ ``MIN_IOU`` with its mask; segments mostly on parts that are
@@ -16,6 +20,8 @@ warm-up). Ground truth: per-part masks from the segmentation render.
   hold ``HOLD_TIME``) with ``grasp_suite.grasp_lift_hold``; held = both pads on the part it
   was meant for and drift ≤ 10 mm. For pipe scenes the paper's rule (centroid of the highest
   cylinder) is executed too, in a fresh copy of the same scene.
+* ``box_detected_rate``; ``box_position_error_mm_*``/``box_rotation_error_deg_*``: the detected
+  box pose against the truth (modulo the rim's 180° symmetry).
 """
 
 from __future__ import annotations
@@ -23,28 +29,18 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
-import mujoco
 import numpy as np
 from rich.console import Console
 
 from kittingbot.assets.robot import WRIST_CAMERA
 from kittingbot.bench.grasp_suite import HoldTrial, grasp_lift_hold
 from kittingbot.bench.results import SuiteResult, summary
-from kittingbot.core.records import RGBDFrame
-from kittingbot.core.rng import make_rng
-from kittingbot.core.transforms import R_to_quat, invert
+from kittingbot.core.rng import make_rng, spawn
+from kittingbot.core.transforms import T_from_Rt, invert, rot_z, rotation_angle
+from kittingbot.perception.containers import DetectorParams, detect_containers
 from kittingbot.perception.grasps import Grasp, GraspResult, paper_grasp, plan_grasps
-from kittingbot.perception.observation import ObservationPose, observation_pose
+from kittingbot.perception.observation import ObservationPose, detection_pose, observation_pose
 from kittingbot.perception.segmentation import PartKind, SegmentationResult, segment_content
-from kittingbot.sensors import depth_noise
-from kittingbot.sim.cameras import (
-    CameraRenderer,
-    T_world_optical,
-    camera_id,
-    camera_info,
-    material_lut,
-    object_root_bodies,
-)
 from kittingbot.sim.free_gripper import (
     FreeGripperWorld,
     PartTruth,
@@ -52,6 +48,7 @@ from kittingbot.sim.free_gripper import (
     pipe_of,
     showcase_insert,
 )
+from kittingbot.sim.wrist_views import CAMERA, WristCamera, WristView, place_tcp
 
 KINDS = ("es1", "es2", "pipe")
 MAX_PIPES = 8
@@ -61,16 +58,47 @@ MIN_VISIBLE_PX = 1500
 MIN_IOU = 0.7
 HOLD_TIME = 3.0
 """s held in the air."""
-CAMERA = WRIST_CAMERA.name
+PRIOR_POSITION_ERROR = 0.015
+"""m, largest error per horizontal axis of the box pose known before the wrist look."""
+PRIOR_YAW_ERROR = np.deg2rad(2.0)
+"""rad, largest yaw error of that estimate."""
+
+__all__ = [
+    "CAMERA",
+    "Observation",
+    "SceneOutcome",
+    "observe",
+    "prior_box_pose",
+    "run",
+    "run_scene",
+    "scene",
+]
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What the robot saw of one scene. ``T_world_box`` (4, 4): the detected box pose (the
+    prior estimate when detection failed); ``pose`` the observation pose computed from it;
+    ``view`` the wrist frame from there with the true masks. When the box was not detected,
+    ``failure`` says why and ``view`` (from the prior's observation pose) serves only to count
+    the visible parts; ``position_error`` (m) and ``rotation_error`` (rad) of the
+    detected pose against the truth (modulo the rim's 180° symmetry)."""
+
+    T_world_box: np.ndarray
+    pose: ObservationPose
+    view: WristView
+    position_error: float
+    rotation_error: float
+    failure: str = ""
 
 
 @dataclass(frozen=True)
 class SceneOutcome:
     """One scene: its ``kind``, ``count`` of parts, ``visible`` parts, ``found`` of them,
     ``segments`` reported, ``false_positives``; ``time_s`` (wall) and ``cpu_s`` (this process's
-    CPU time: the machine is shared) of segmentation + grasps; the
-    executed ``ranked`` trial (and ``paper`` trial for pipes; None when no grasp existed, with
-    ``no_grasp`` the reason)."""
+    CPU time: the machine is shared) of segmentation + grasps; the executed ``ranked`` trial
+    (and ``paper`` trial for pipes; None when no grasp existed, with ``no_grasp`` the reason);
+    the box pose errors of the detection (m, rad of rotation; NaN when not detected)."""
 
     seed: int
     kind: str
@@ -84,6 +112,8 @@ class SceneOutcome:
     ranked: HoldTrial | None
     paper: HoldTrial | None
     no_grasp: str = ""
+    box_position_error: float = float("nan")
+    box_rotation_error: float = float("nan")
 
 
 def scene(seed: int) -> tuple[str, int]:
@@ -95,40 +125,46 @@ def scene(seed: int) -> tuple[str, int]:
     return kind, int(rng.integers(1, showcase_insert(kind).slot_count + 1))
 
 
-def place_gripper(world: FreeGripperWorld, T_world_tcp: np.ndarray) -> None:
-    """Put the free gripper (and its mocap target) at a TCP pose at rest, kinematically."""
-    m, d = world.model, world.data
-    T = T_world_tcp @ invert(world.T_gripper_tcp)
-    mocap = int(m.body_mocapid[m.body("gripper_target").id])
-    d.mocap_pos[mocap], d.mocap_quat[mocap] = T[:3, 3], R_to_quat(T[:3, :3])
-    qa = int(m.jnt_qposadr[m.joint("gripper_free").id])
-    d.qpos[qa : qa + 3], d.qpos[qa + 3 : qa + 7] = T[:3, 3], R_to_quat(T[:3, :3])
-    d.qvel[:] = 0.0
-    mujoco.mj_forward(m, d)
+def prior_box_pose(T_world_box_true: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """The box pose the robot believes before the wrist look: the truth shifted by up to
+    ``PRIOR_POSITION_ERROR`` in x and y and turned by up to ``PRIOR_YAW_ERROR``."""
+    dx, dy = rng.uniform(-PRIOR_POSITION_ERROR, PRIOR_POSITION_ERROR, 2)
+    yaw = float(rng.uniform(-PRIOR_YAW_ERROR, PRIOR_YAW_ERROR))
+    T = T_from_Rt(rot_z(yaw), np.zeros(3)) @ T_world_box_true
+    T[:2, 3] += (dx, dy)
+    return T
 
 
-def observe(
-    world: FreeGripperWorld, rng: np.random.Generator
-) -> tuple[RGBDFrame, dict[str, np.ndarray], ObservationPose]:
-    """Move to the observation pose; the noisy wrist frame, the true visible mask per part and
-    the pose."""
-    info = camera_info(world.model, CAMERA)
-    obs = observation_pose(world.T_world_box, world.container, info, WRIST_CAMERA.depth_max)
-    place_gripper(world, obs.T_world_tcp)
-    renderer = CameraRenderer(world.model)
-    try:
-        clean = renderer.render(world.data, CAMERA, segmentation=True)
-    finally:
-        renderer.close()
-    assert clean.object_id is not None
-    material = material_lut(world.model)[clean.object_id + 1]
-    color, depth = depth_noise.corrupt_rgbd(
-        clean.color, clean.depth, info, rng, depth_noise.WRIST_CAMERA, material
+def _pose_error(T_est: np.ndarray, T_true: np.ndarray) -> tuple[float, float]:
+    flip = np.diag([-1.0, -1.0, 1.0])
+    rot = min(
+        rotation_angle(T_est[:3, :3], T_true[:3, :3]),
+        rotation_angle(T_est[:3, :3] @ flip, T_true[:3, :3]),
     )
-    T = T_world_optical(world.data, camera_id(world.model, CAMERA))
-    roots = object_root_bodies(world.model)[clean.object_id + 1]
-    masks = {p.body: roots == world.model.body(p.body).id for p in world.parts}
-    return RGBDFrame(color, depth, info, T, float(world.data.time), CAMERA), masks, obs
+    return float(np.linalg.norm(T_est[:3, 3] - T_true[:3, 3])), rot
+
+
+def observe(world: FreeGripperWorld, camera: WristCamera, rng: np.random.Generator) -> Observation:
+    """Look from above the prior box estimate, detect the box in that wrist frame, move to the
+    observation pose of the detected box and take the frame to segment."""
+    r_prior, r_noise, r_det = spawn(rng, 3)
+    depth_max = WRIST_CAMERA.depth_max
+    prior = prior_box_pose(world.T_world_box, r_prior)
+    look = detection_pose(prior, world.container, camera.info, depth_max)
+    first = camera.capture(look.T_world_tcp, r_noise)
+    det = detect_containers(first.frame, [world.container], DetectorParams(), r_det)
+    if not det.ok:
+        assert det.no_detection is not None
+        why = f"container not detected: {det.no_detection.message}"
+        pose = observation_pose(prior, world.container, camera.info, depth_max)
+        view = camera.capture(pose.T_world_tcp, r_noise)
+        return Observation(prior, pose, view, float("nan"), float("nan"), why)
+    T_box = det.detections[0].T_world_box
+    if T_box[:3, 0] @ prior[:3, 0] < 0:  # the rim's 180° symmetry: keep the prior's x
+        T_box = T_box @ np.diag([-1.0, -1.0, 1.0, 1.0])
+    pose = observation_pose(T_box, world.container, camera.info, depth_max)
+    view = camera.capture(pose.T_world_tcp, r_noise)
+    return Observation(T_box, pose, view, *_pose_error(T_box, world.T_world_box))
 
 
 def _iou(a: np.ndarray, b: np.ndarray) -> float:
@@ -137,14 +173,15 @@ def _iou(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def score_segments(
-    seg: SegmentationResult, masks: dict[str, np.ndarray]
+    seg: SegmentationResult | None, masks: dict[str, np.ndarray]
 ) -> tuple[int, int, int, list[str | None]]:
-    """(visible parts, found, false positives, true part of each segment or None)."""
+    """(visible parts, found, false positives, true part of each segment or None); ``seg`` None:
+    nothing was segmented."""
     visible = {b for b, m in masks.items() if np.count_nonzero(m) >= MIN_VISIBLE_PX}
     found: set[str] = set()
     fp = 0
     owners: list[str | None] = []
-    for s in seg.segments:
+    for s in seg.segments if seg is not None else ():
         overlap = {b: int(np.count_nonzero(s.mask & m)) for b, m in masks.items()}
         best = max(overlap, key=lambda b: overlap[b]) if overlap else None
         owners.append(best if best is not None and overlap[best] > 0 else None)
@@ -181,11 +218,18 @@ def run_scene(seed: int) -> SceneOutcome:
     """Build, observe, segment, grasp and execute scene ``seed``."""
     kind, count = scene(seed)
     world = FreeGripperWorld.build(kind, seed, count=count)
-    frame, masks, obs = observe(world, make_rng(seed))
+    with WristCamera(world) as camera:
+        ob = observe(world, camera, make_rng(seed))
+    if ob.failure:
+        visible, *_ = score_segments(None, ob.view.masks)
+        return SceneOutcome(
+            seed, kind, count, visible, 0, 0, 0, float("nan"), float("nan"), None, None, ob.failure
+        )
+    frame, masks = ob.view.frame, ob.view.masks
     expected = PartKind.PIPE if kind == "pipe" else PartKind.SUPPORT
     insert = None if kind == "pipe" else showcase_insert(kind)
     t0, c0 = time.perf_counter(), time.process_time()
-    seg = segment_content(frame, world.T_world_box, world.container, expected, insert)
+    seg = segment_content(frame, ob.T_world_box, world.container, expected, insert)
     plan: GraspResult = plan_grasps(seg)
     elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
     visible, found, fp, owners = score_segments(seg, masks)
@@ -197,7 +241,7 @@ def run_scene(seed: int) -> SceneOutcome:
         rule = paper_grasp(seg)
         if rule.ok:
             fresh = FreeGripperWorld.build(kind, seed, count=count)
-            place_gripper(fresh, obs.T_world_tcp)
+            place_tcp(fresh, ob.pose.T_world_tcp)
             paper = execute(fresh, rule.grasps[0], owners[rule.grasps[0].segment], seed)
     return SceneOutcome(
         seed,
@@ -212,6 +256,8 @@ def run_scene(seed: int) -> SceneOutcome:
         ranked,
         paper,
         "" if plan.ok else f"{plan.reason}: {plan.detail}",
+        ob.position_error,
+        ob.rotation_error,
     )
 
 
@@ -224,9 +270,11 @@ def run(n: int | None, seed: int, console: Console) -> SuiteResult:
     machine), seeds seed … seed + n − 1."""
     n = n or 60
     warm = FreeGripperWorld.build("es1", seed, count=2)  # JIT warm-up, not timed or scored
-    frame, _, _ = observe(warm, make_rng(seed))
-    for kind in (PartKind.SUPPORT, PartKind.PIPE):
-        plan_grasps(segment_content(frame, warm.T_world_box, warm.container, kind))
+    with WristCamera(warm) as camera:
+        ob = observe(warm, camera, make_rng(seed))
+    if not ob.failure:
+        for kind in (PartKind.SUPPORT, PartKind.PIPE):
+            plan_grasps(segment_content(ob.view.frame, ob.T_world_box, warm.container, kind))
     outcomes = []
     for k in range(n):
         o = run_scene(seed + k)
@@ -241,8 +289,11 @@ def run(n: int | None, seed: int, console: Console) -> SuiteResult:
     tp_fp = found + sum(o.false_positives for o in outcomes)
     sup = [o for o in outcomes if o.kind != "pipe" and o.visible]
     pip = [o for o in outcomes if o.kind == "pipe" and o.visible]
-    times = summary([o.time_s * 1e3 for o in outcomes])
-    cpu = summary([o.cpu_s * 1e3 for o in outcomes])
+    seen = [o for o in outcomes if np.isfinite(o.time_s)]  # the box was detected
+    times = summary([o.time_s * 1e3 for o in seen])
+    cpu = summary([o.cpu_s * 1e3 for o in seen])
+    box_mm = summary([o.box_position_error * 1e3 for o in seen])
+    box_deg = summary([np.rad2deg(o.box_rotation_error) for o in seen])
     metrics: dict[str, float | int] = {
         "segmentation_precision": found / tp_fp if tp_fp else float("nan"),
         "segmentation_recall": found / visible if visible else float("nan"),
@@ -254,6 +305,11 @@ def run(n: int | None, seed: int, console: Console) -> SuiteResult:
         "time_ms_max": times["max"],
         "cpu_ms_median": cpu["median"],
         "cpu_ms_p95": cpu["p95"],
+        "box_detected_rate": len(seen) / len(outcomes),
+        "box_position_error_mm_median": box_mm["median"],
+        "box_position_error_mm_max": box_mm["max"],
+        "box_rotation_error_deg_median": box_deg["median"],
+        "box_rotation_error_deg_max": box_deg["max"],
         "support_scenes": len(sup),
         "pipe_scenes": len(pip),
         "visible_parts": visible,
@@ -275,11 +331,10 @@ def run(n: int | None, seed: int, console: Console) -> SuiteResult:
                 "ranked": None if o.ranked is None else o.ranked.failure.value or "held",
                 "paper": None if o.paper is None else o.paper.failure.value or "held",
                 "no_grasp": o.no_grasp,
+                "box_position_error_mm": o.box_position_error * 1e3,
+                "box_rotation_error_deg": float(np.rad2deg(o.box_rotation_error)),
             }
             for o in outcomes
         ],
     }
     return SuiteResult("segmentation", n, seed, metrics, details)
-
-
-__all__ = ["SceneOutcome", "observe", "place_gripper", "run", "run_scene", "scene"]

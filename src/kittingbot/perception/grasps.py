@@ -32,7 +32,6 @@ from numpy.typing import NDArray
 from kittingbot.assets.containers import ContainerModel
 from kittingbot.assets.parts.cad import PIPE
 from kittingbot.assets.robot import GRIPPER
-from kittingbot.core.transforms import T_from_Rt
 from kittingbot.perception.segmentation import (
     HeightMap,
     PartKind,
@@ -223,7 +222,7 @@ def fingers_blocked(
     ``pad_bottom_z`` + ``p.height_tol`` on more than ``p.max_blocked_cells`` samples (one per
     cell) of a finger, or — below the rim — leave the inner walls (box frame)."""
     y = np.asarray(closing_box, dtype=float)[:2]
-    y = y / np.linalg.norm(y)
+    y = y / np.hypot(y[0], y[1])
     return bool(
         _fingers_kernel(
             hm.z,
@@ -248,19 +247,21 @@ def fingers_blocked(
 _DOWN = np.array([0.0, 0.0, -1.0])
 
 
-def top_normal(points_box: F64, max_tilt: float) -> F64:
+def top_normal(points_box: F64, max_tilt: float, max_points: int = 500) -> F64:
     """Upward unit normal (3,) of the plane fitted to points (n, 3) of a flat top (box frame,
-    least squares trimmed at 2.5 robust σ); straight up when it tilts more than ``max_tilt``
-    rad (not a flat top) or too few points remain."""
+    least squares trimmed at 2.5 robust σ, on at most about ``max_points`` of them); straight
+    up when it tilts more than ``max_tilt`` rad (not a flat top) or too few points remain."""
     up = np.array([0.0, 0.0, 1.0])
     if len(points_box) < 10:
         return up
-    q = points_box
+    pts = points_box[:: max(1, len(points_box) // max_points)]
+    q = pts
     for _ in range(3):  # trimmed refits: drop what lies off the plane (edge faces, outliers)
         c = q.mean(axis=0)
-        n = np.linalg.svd(q - c, full_matrices=False)[2][2]
-        r = np.abs((points_box - c) @ n)
-        q = points_box[r <= 2.5 * 1.4826 * np.median(r) + 1e-6]
+        d = q - c
+        n = np.linalg.eigh(d.T @ d)[1][:, 0]  # direction of least spread
+        r = np.abs((pts - c) @ n)
+        q = pts[r <= 2.5 * 1.4826 * np.median(r) + 1e-6]
         if len(q) < 10:
             return up
     n = n if n[2] >= 0 else -n
@@ -271,14 +272,17 @@ def _T_box_tcp(p_box: F64, closing_box: F64, approach_box: F64 = _DOWN) -> F64:
     """TCP pose in the box frame: z along ``approach_box`` (default straight down), y along
     ``closing_box`` made orthogonal to it, x = y × z (the sign of y chosen so that x points
     along +box x where possible)."""
-    z = np.asarray(approach_box, dtype=float) / np.linalg.norm(approach_box)
+    z = np.asarray(approach_box, dtype=float)
+    z = z / np.sqrt(z @ z)
     y = np.asarray(closing_box, dtype=float)
     y = y - (y @ z) * z
-    y /= np.linalg.norm(y)
-    x = np.cross(y, z)
+    y = y / np.sqrt(y @ y)
+    x = np.array([y[1] * z[2] - y[2] * z[1], y[2] * z[0] - y[0] * z[2], y[0] * z[1] - y[1] * z[0]])
     if x[0] < 0 or (x[0] == 0 and x[1] < 0):
         x, y = -x, -y
-    return T_from_Rt(np.column_stack([x, y, z]), np.asarray(p_box, dtype=float))
+    T = np.eye(4)
+    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, y, z, p_box
+    return T
 
 
 def _grasp(
@@ -298,7 +302,13 @@ def _grasp(
     T_pre[:3, 3] -= p.approach_distance * T_grasp[:3, 2]
     T_lift = T_grasp.copy()
     T_lift[2, 3] += p.lift_height
-    score = sum(getattr(terms, f) * getattr(weights, f) for f in terms.__dataclass_fields__)
+    score = (
+        terms.balance * weights.balance
+        + terms.straightness * weights.straightness
+        + terms.clearance * weights.clearance
+        + terms.exposure * weights.exposure
+        + terms.height * weights.height
+    )
     return Grasp(T_pre, T_grasp, T_lift, width, opening, float(score), terms, segment, kind, label)
 
 
@@ -407,22 +417,22 @@ def pipe_candidates(seg: SegmentationResult, hm: HeightMap, p: GraspParams) -> l
         L = line.length
         exposure = min(L / PIPE.length, 1.0)
         s_mid = L / 2
-        stations = np.arange(p.end_margin, L - p.end_margin + 1e-9, p.station_step)
-        if stations.size == 0:
-            stations = np.array([s_mid])
-        for st in stations:
-            i = int(np.clip(np.searchsorted(line.s, st) - 1, 0, len(line.s) - 2))
-            t = (st - line.s[i]) / max(line.s[i + 1] - line.s[i], 1e-9)
-            axis_pt = (1 - t) * line.points_box[i] + t * line.points_box[i + 1]
-            tangent = line.points_box[i + 1] - line.points_box[i]
-            closing = np.array([-tangent[1], tangent[0], 0.0])
-            if np.linalg.norm(closing) < 1e-9:
-                continue
-            kappa = float((1 - t) * line.curvature[i] + t * line.curvature[i + 1])
-            slope = float(np.arctan2(abs(tangent[2]), np.linalg.norm(tangent[:2])))
-            if slope > p.max_slope:
-                continue
-            p_box = axis_pt + np.array([0.0, 0.0, PIPE_GRASP_LIFT])
+        st = np.arange(p.end_margin, L - p.end_margin + 1e-9, p.station_step)
+        if st.size == 0:
+            st = np.array([s_mid])
+        i = np.clip(np.searchsorted(line.s, st) - 1, 0, len(line.s) - 2)
+        t = (st - line.s[i]) / np.maximum(line.s[i + 1] - line.s[i], 1e-9)
+        q = line.points_box
+        axis_pts = (1 - t)[:, None] * q[i] + t[:, None] * q[i + 1]
+        tangent = q[i + 1] - q[i]
+        horiz = np.hypot(tangent[:, 0], tangent[:, 1])
+        kappa = (1 - t) * line.curvature[i] + t * line.curvature[i + 1]
+        slope = np.arctan2(np.abs(tangent[:, 2]), horiz)
+        balance = np.maximum(0.0, 1.0 - np.abs(st - s_mid) / p.bend_scale) * exposure
+        straight = np.maximum(0.0, 1.0 - kappa / k_max) * np.cos(slope) ** 2
+        for n in np.flatnonzero((horiz > 1e-9) & (slope <= p.max_slope)):
+            closing = np.array([-tangent[n, 1], tangent[n, 0], 0.0])
+            p_box = axis_pts[n] + np.array([0.0, 0.0, PIPE_GRASP_LIFT])
             clear = _free_clearance(
                 hm,
                 seg.container,
@@ -436,8 +446,8 @@ def pipe_candidates(seg: SegmentationResult, hm: HeightMap, p: GraspParams) -> l
             if clear is None:
                 continue
             terms = GraspTerms(
-                balance=max(0.0, 1.0 - abs(st - s_mid) / p.bend_scale) * exposure,
-                straightness=max(0.0, 1.0 - kappa / k_max) * np.cos(slope) ** 2,
+                balance=float(balance[n]),
+                straightness=float(straight[n]),
                 clearance=clear / max(p.pipe_clearances),
                 exposure=exposure,
                 height=heights[k],

@@ -12,8 +12,15 @@
    left out and the rest is clustered by distance. Each cluster is then fitted
    segment-wise: a centre line (bins along its principal axis, hose axis one radius below the
    top surface) and straight cylinder pieces along it (split where the centre line leaves a
-   cylinder by more than ``cylinder_tol``).
-4. Every cluster is checked against the part kind's geometry; clusters that do not fit are
+   cylinder by more than ``cylinder_tol``). A hose with another lying across it is seen as
+   pieces: pairs of piece ends are scored by :func:`join_cost` (gap, height step, sideways
+   offset, turn, and whether the hidden stretch is covered by something higher) and joined
+   cheapest first into one hose at most a hose long (:func:`merge_occluded`).
+4. Every kind: the kept clusters grow back over the content pixels that clustering left out
+   (creases, flying pixels at edges, depth dropouts, fragments too small to be a cluster) by a
+   breadth-first search that does not cross depth steps (:func:`_grow_kernel`); a segment's
+   mask is that grown region, its points are its cluster's.
+5. Every segment is checked against the part kind's geometry; segments that do not fit are
    returned as ``UNKNOWN`` and never grasped.
 
 Frames: ``box`` is the container frame (rim top centre, x along the length, z up); outputs are
@@ -23,7 +30,7 @@ given in world (and box) as named.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from enum import StrEnum
 
 import cv2
@@ -75,16 +82,19 @@ class SegmentationParams:
     within ``smooth_band`` are flying pixels (between a part's edge and what lies behind it)
     and are dropped from the content. Links between pipe pixels are also refused where the
     surface turns concave by more than ``concave_tol`` (normals over ``normal_px`` px).
-    ``min_points``: smaller clusters are dropped as noise. ``fill_px``: holes (no depth) of a
+    ``min_points``: smaller clusters are dropped as noise. The kept clusters then grow back over
+    the content pixels they left out (creases, flying pixels, small fragments), up to
+    ``grow_px`` px, each step within ``grow_link`` (:func:`_grow_kernel`); the points of a
+    segment are its cluster's, its mask is the grown region. ``fill_px``: holes (no depth) of a
     mask up to this radius are closed. ``bin``: centre-line bin length of pipes;
     ``cylinder_tol``: largest deviation of the centre line from one cylinder piece.
-    ``max_fit_points``: fits use at most about this many points. ``top_band``: a part's top
+    ``max_fit_points``: fits use at most about this many points. ``pipe_min_width``: a pipe
+    segment's median visible width is at least this many hose diameters (a hose lying beside
+    a higher one shows a strip). ``top_band``: a part's top
     height is the median of its points within this of its 95th height percentile (unbiased
-    by the axial noise on a flat top). Pieces of one hose cut by a
-    hose lying across it are joined (:func:`merge_occluded`) when their ends face each other
-    across at most ``merge_gap`` (within ``merge_angle_deg``, axis heights within
-    ``merge_dz``) over something higher or unseen on ``merge_cover`` of the gap (height map
-    of ``occluder_cell``).
+    by the axial noise on a flat top). Pieces of one hose cut by a hose lying across it are
+    joined (:func:`merge_occluded`, :func:`join_cost`; ``merge_*``, height map of
+    ``occluder_cell``).
     """
 
     wall_margin: float = 0.010
@@ -111,9 +121,17 @@ class SegmentationParams:
     top_band: float = 0.015
     occluder_cell: float = 0.004
     merge_gap: float = 0.16
-    merge_cover: float = 0.6
     merge_angle_deg: float = 70.0
-    merge_dz: float = 0.03
+    merge_free_gap: float = 0.03
+    merge_top_tol: float = 0.005
+    merge_dz_scale: float = 0.04
+    merge_lateral_scale: float = 0.10
+    merge_open_scale: float = 0.10
+    merge_max_cost: float = 3.0
+    merge_max_length: float = 1.1
+    pipe_min_width: float = 0.25
+    grow_link: float = 0.006
+    grow_px: int = 10
 
 
 @dataclass(frozen=True)
@@ -190,8 +208,8 @@ class ContainerContent:
     ``points_box`` (h, w, 3) float32 m in the box frame (meaningful where ``valid``; smoothed
     for pipes); ``content`` (h, w) bool: pixels whose point lies inside the inner volume (flying
     pixels removed); ``valid`` (h, w):
-    finite depth; ``labels`` (h, w) int32: cluster id per content pixel (−1 elsewhere), index
-    into the segmentation's clusters before filtering.
+    finite depth; ``labels`` (h, w) int32: cluster id per content pixel (−1 elsewhere) of the
+    clusters kept (at least ``min_points``), before the pieces of one hose are joined.
     """
 
     points_box: F32
@@ -243,7 +261,7 @@ def _content_kernel(
     valid: B8,
 ) -> tuple[int, int]:
     """Back-project into the box frame; flag content points. Returns (finite in the opening,
-    pixels looking into the opening)."""
+    pixels looking into the opening), both counted on the even pixels of even rows."""
     h, w = depth.shape
     n_open = 0
     n_finite = 0
@@ -266,13 +284,14 @@ def _content_kernel(
             P[v, u, 0] = px
             P[v, u, 1] = py
             P[v, u, 2] = pz
-            if abs(px) <= opening[0] and abs(py) <= opening[1]:
+            if (v | u) & 1 == 0 and abs(px) <= opening[0] and abs(py) <= opening[1]:
                 n_finite += 1
             if lo[0] <= px <= hi[0] and lo[1] <= py <= hi[1] and lo[2] <= pz <= hi[2]:
                 content[v, u] = True
-    # pixels whose ray crosses the rim plane inside the opening (with or without depth)
-    for v in range(h):
-        for u in range(w):
+    # pixels whose ray crosses the rim plane inside the opening (with or without depth); both
+    # counts on every second pixel and row
+    for v in range(0, h, 2):
+        for u in range(0, w, 2):
             dx = (u - cx) / fx
             dy = (v - cy) / fy
             ox = R[0, 0] * dx + R[0, 1] * dy + R[0, 2]
@@ -417,6 +436,71 @@ def _cluster_kernel(
     return n
 
 
+@njit(cache=True)
+def _grow_kernel(
+    P: F32, content: B8, valid: B8, seeds: I32, link: float, max_steps: int, max_blind: int
+) -> I32:
+    """Labels (h, w) grown from ``seeds`` (−1: none) by a breadth-first search over 8-neighbours,
+    all clusters at once (a pixel goes to the cluster that reaches it first): into ``content``
+    pixels whose point ``P`` lies within ``link`` (m) of the pixel they are reached from, at
+    most ``max_steps`` px from the seed, and through pixels without depth at most
+    ``max_blind`` px from the last pixel with depth. Gives back the pixels that clustering
+    left out (creases, flying pixels at the part's edge, dropouts) to the part they belong to."""
+    h, w = content.shape
+    out = seeds.copy()
+    steps = np.zeros((h, w), np.int32)
+    blind = np.zeros((h, w), np.int32)
+    anchor = np.empty((h, w), np.int64)  # last pixel with depth on the way (flat index)
+    queue = np.empty(h * w, np.int64)
+    head = 0
+    tail = 0
+    for v in range(h):
+        for u in range(w):
+            if seeds[v, u] >= 0:
+                queue[tail] = v * w + u
+                anchor[v, u] = v * w + u
+                tail += 1
+    while head < tail:
+        idx = queue[head]
+        head += 1
+        v = idx // w
+        u = idx - v * w
+        if steps[v, u] >= max_steps:
+            continue
+        a = anchor[v, u]
+        av = a // w
+        au = a - av * w
+        reach = link * (blind[v, u] + 1)
+        for dv in (-1, 0, 1):
+            vv = v + dv
+            if vv < 0 or vv >= h:
+                continue
+            for du in (-1, 0, 1):
+                uu = u + du
+                if uu < 0 or uu >= w or out[vv, uu] >= 0:
+                    continue
+                if valid[vv, uu]:
+                    if not content[vv, uu]:
+                        continue
+                    dx = P[vv, uu, 0] - P[av, au, 0]
+                    dy = P[vv, uu, 1] - P[av, au, 1]
+                    dz = P[vv, uu, 2] - P[av, au, 2]
+                    if dx * dx + dy * dy + dz * dz > reach * reach:
+                        continue
+                    blind[vv, uu] = 0
+                    anchor[vv, uu] = vv * w + uu
+                else:
+                    if blind[v, u] >= max_blind:
+                        continue
+                    blind[vv, uu] = blind[v, u] + 1
+                    anchor[vv, uu] = a
+                out[vv, uu] = out[v, u]
+                steps[vv, uu] = steps[v, u] + 1
+                queue[tail] = vv * w + uu
+                tail += 1
+    return out
+
+
 # ------------------------------------------------------------------------------------ stages
 def _inner_bounds(
     container: ContainerModel, insert: SlotInsert | None, p: SegmentationParams
@@ -491,9 +575,19 @@ def _principal_axes(points_box: F64) -> tuple[F64, F64, F64]:
     axes = np.zeros((3, 3))
     axes[:2, 0], axes[:2, 1], axes[2, 2] = a0, a1, 1.0
     local = (points_box - c) @ axes
-    lo, hi = np.percentile(local, [1, 99], axis=0)
+    srt = np.sort(local, axis=0)
+    n = len(srt) - 1
+    lo, hi = srt[round(0.01 * n)], srt[round(0.99 * n)]  # nearest-rank 1st, 99th
     ext = hi - lo
     return c, axes, ext
+
+
+def _pixels_by_label(flat: I32, n: int) -> list[NDArray[np.int64]]:
+    """Flat pixel indices of each label 0 … n − 1 (−1: none)."""
+    inside = np.flatnonzero(flat >= 0)
+    order = inside[np.argsort(flat[inside], kind="stable")]
+    starts = np.searchsorted(flat[order], np.arange(n + 1))
+    return [order[starts[k] : starts[k + 1]] for k in range(n)]
 
 
 def _mask(idx: NDArray[np.int64], free: B8, fill_px: int) -> B8:
@@ -512,20 +606,35 @@ def _mask(idx: NDArray[np.int64], free: B8, fill_px: int) -> B8:
     return m
 
 
-def _binned_quantiles(
-    idx: NDArray[np.int64], values: F64, n_bins: int, qs: tuple[float, ...]
-) -> tuple[NDArray[np.int64], list[F64]]:
-    """Per-bin count (n_bins,) and nearest-rank quantiles ``qs`` (each (n_bins,); NaN where a
-    bin is empty) of ``values`` grouped by bin index ``idx``."""
-    order = np.lexsort((values, idx))
-    counts = np.bincount(idx, minlength=n_bins)
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    v = values[order]
-    out = []
-    for q in qs:
-        pos = starts + np.round((counts - 1) * q).astype(np.int64)
-        out.append(np.where(counts > 0, v[np.clip(pos, 0, len(v) - 1)], np.nan))
-    return counts, out
+@njit(cache=True)
+def _bin_stats_kernel(idx: NDArray[np.int64], a: F64, c: F64, z: F64, n_bins: int) -> F64:
+    """Per bin of ``idx`` (n,): count, median of ``a``, 3rd/50th/97th percentile of ``c`` and
+    95th of ``z`` (nearest rank; NaN where empty) as rows of a (6, n_bins) array."""
+    counts = np.zeros(n_bins, np.int64)
+    for i in range(len(idx)):
+        counts[idx[i]] += 1
+    starts = np.zeros(n_bins + 1, np.int64)
+    for k in range(n_bins):
+        starts[k + 1] = starts[k] + counts[k]
+    fill = starts[:-1].copy()
+    order = np.empty(len(idx), np.int64)
+    for i in range(len(idx)):
+        order[fill[idx[i]]] = i
+        fill[idx[i]] += 1
+    out = np.full((6, n_bins), np.nan)
+    for k in range(n_bins):
+        n = counts[k]
+        out[0, k] = n
+        if n == 0:
+            continue
+        sel = order[starts[k] : starts[k + 1]]
+        va, vc, vz = np.sort(a[sel]), np.sort(c[sel]), np.sort(z[sel])
+        out[1, k] = va[int(np.round((n - 1) * 0.5))]
+        out[2, k] = vc[int(np.round((n - 1) * 0.03))]
+        out[3, k] = vc[int(np.round((n - 1) * 0.5))]
+        out[4, k] = vc[int(np.round((n - 1) * 0.97))]
+        out[5, k] = vz[int(np.round((n - 1) * 0.95))]
+    return out
 
 
 def centre_line(points_box: F64, axes: F64, centroid: F64, p: SegmentationParams) -> CentreLine:
@@ -536,9 +645,13 @@ def centre_line(points_box: F64, axes: F64, centroid: F64, p: SegmentationParams
     a = local[:, 0]
     n_bins = max(int(np.ceil((a.max() - a.min()) / p.bin)), 1)
     idx = np.minimum(((a - a.min()) / p.bin).astype(np.int64), n_bins - 1)
-    counts, (a_med,) = _binned_quantiles(idx, a, n_bins, (0.5,))
-    _, (c_lo, c_med, c_hi) = _binned_quantiles(idx, local[:, 1], n_bins, (0.03, 0.5, 0.97))
-    _, (top,) = _binned_quantiles(idx, points_box[:, 2], n_bins, (0.95,))
+    counts, a_med, c_lo, c_med, c_hi, top = _bin_stats_kernel(
+        idx,
+        np.ascontiguousarray(a),
+        np.ascontiguousarray(local[:, 1]),
+        np.ascontiguousarray(points_box[:, 2]),
+        n_bins,
+    )
     keep = counts >= 15
     if keep.sum() < 2:
         return CentreLine(np.zeros((0, 3)), np.zeros(0), np.zeros(0), np.zeros(0))
@@ -589,8 +702,10 @@ def _classify(
     top_z: float,
     line: CentreLine | None,
     container: ContainerModel,
+    min_width: float,
 ) -> str:
-    """Empty string when the cluster fits a part of ``kind``, else why not."""
+    """Empty string when the cluster fits a part of ``kind``, else why not (``min_width``: of a
+    hose's visible width, in diameters)."""
     height = top_z - container.floor_z
     if kind is PartKind.SUPPORT:
         L = ES1.plate_length
@@ -607,7 +722,7 @@ def _classify(
         return "too short for a hose"
     w = float(np.median(line.width))
     d = PIPE.outer_diameter
-    if not 0.5 * d <= w <= 1.5 * d:
+    if not min_width * d <= w <= 1.5 * d:
         return f"width {w * 1e3:.0f} mm is no {d * 1e3:.0f} mm hose"
     if line.length > 1.3 * PIPE.length:
         return f"{line.length * 1e3:.0f} mm long, longer than a hose"
@@ -676,38 +791,61 @@ def _ends(line: CentreLine | None) -> list[tuple[F64, F64]]:
     return out
 
 
+def join_cost(
+    a: F64, ta: F64, b: F64, tb: F64, hm: HeightMap, p: SegmentationParams
+) -> float | None:
+    """Cost of joining two hose ends across a hidden stretch, or None when they cannot be one
+    hose. ``a``/``b`` (3,) axis end points (box frame, m), ``ta``/``tb`` (2,) their outward
+    unit tangents. The hidden axis is taken straight from ``a`` to ``b``; gates: gap at most
+    ``merge_gap``, both tangents within ``merge_angle_deg`` of it. The cost adds, each scaled
+    by its tolerance: the height step (``merge_dz_scale``), the sideways offset of each end's
+    tangent line from the other end (``merge_lateral_scale``), the turn (1 − cos at both ends)
+    and — for gaps longer than ``merge_free_gap`` — the share of the hidden stretch where the
+    height map lies lower than the hidden hose's top (minus ``merge_top_tol``): there the hose
+    would have been seen (``merge_open_scale``)."""
+    d = b[:2] - a[:2]
+    gap = float(np.linalg.norm(d))
+    if gap > p.merge_gap:
+        return None
+    dz = abs(float(a[2] - b[2]))
+    if gap <= 1e-6:
+        return dz / p.merge_dz_scale
+    u = d / gap
+    ca, cb = float(ta @ u), float(tb @ -u)
+    cos_max = np.cos(np.deg2rad(p.merge_angle_deg))
+    if ca < cos_max or cb < cos_max:
+        return None
+    lateral = abs(ta[0] * d[1] - ta[1] * d[0]) + abs(tb[0] * d[1] - tb[1] * d[0])
+    cost = dz / p.merge_dz_scale + lateral / p.merge_lateral_scale + (2.0 - ca - cb)
+    if gap > p.merge_free_gap:
+        s = np.linspace(0.1, 0.9, 9)
+        z = hm.at(a[:2] + s[:, None] * d)
+        top = a[2] + s * (b[2] - a[2]) + PIPE.outer_radius - p.merge_top_tol
+        cost += float(np.mean(np.isfinite(z) & (z < top))) / p.merge_open_scale
+    return cost
+
+
 def merge_occluded(
     lines: list[CentreLine | None], hm: HeightMap, p: SegmentationParams
 ) -> list[list[int]]:
     """Groups of segment indices that are one hose cut by something lying across it.
 
-    Two ends join when they face each other (outward tangents within ``merge_angle_deg`` of
-    the line between them) across at most ``merge_gap``, their axis heights differ by at most
-    ``merge_dz`` and ``merge_cover`` of the gap holds content higher than both hose tops (or
-    is unseen);
-    closest pairs first, each end used once, the joined visible length at most 1.3 hoses.
+    Every pair of ends of different pieces gets a :func:`join_cost`; joins with a cost up to
+    ``merge_max_cost`` are taken cheapest first, each end used once, no cycles, the joined
+    length (visible pieces and gaps) at most ``merge_max_length`` hoses.
     """
-    cos_max = np.cos(np.deg2rad(p.merge_angle_deg))
-    ends = [_ends(line) for line in lines]
+    ends = [(k, e, pt, t) for k, line in enumerate(lines) for e, (pt, t) in enumerate(_ends(line))]
     pairs = []
-    for i in range(len(lines)):
-        for j in range(i + 1, len(lines)):
-            for ei, (a, ta) in enumerate(ends[i]):
-                for ej, (b, tb) in enumerate(ends[j]):
-                    d = b[:2] - a[:2]
-                    gap = float(np.linalg.norm(d))
-                    if gap > p.merge_gap or abs(a[2] - b[2]) > p.merge_dz:
-                        continue
-                    if gap > 1e-6:
-                        u = d / gap
-                        if ta @ u < cos_max or tb @ -u < cos_max:
-                            continue
-                        s = np.linspace(0.2, 0.8, 7)[:, None]
-                        z = hm.at(a[:2] + s * d)
-                        top = max(a[2], b[2]) + PIPE.outer_radius - p.merge_dz / 6
-                        if np.mean(np.isfinite(z) & (z < top)) > 1 - p.merge_cover:
-                            continue
-                    pairs.append((gap, i, ei, j, ej))
+    if ends:
+        xy = np.array([pt[:2] for _, _, pt, _ in ends])
+        near = np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1)) <= p.merge_gap
+        for m, n in zip(*np.nonzero(np.triu(near, 1)), strict=True):
+            (i, ei, a, ta), (j, ej, b, tb) = ends[m], ends[n]
+            if i == j:
+                continue
+            c = join_cost(a, ta, b, tb, hm, p)
+            if c is not None and c <= p.merge_max_cost:
+                pairs.append((c, float(np.hypot(*(b[:2] - a[:2]))), i, ei, j, ej))
     parent = list(range(len(lines)))
     length = [0.0 if line is None else line.length for line in lines]
 
@@ -717,11 +855,11 @@ def merge_occluded(
         return k
 
     used: set[tuple[int, int]] = set()
-    for gap, i, ei, j, ej in sorted(pairs):
+    for _, gap, i, ei, j, ej in sorted(pairs):
         ri, rj = root(i), root(j)
         if ri == rj or (i, ei) in used or (j, ej) in used:
             continue
-        if length[ri] + length[rj] + gap > 1.3 * PIPE.length:
+        if length[ri] + length[rj] + gap > p.merge_max_length * PIPE.length:
             continue
         parent[rj] = ri
         length[ri] += length[rj] + gap
@@ -796,22 +934,28 @@ def segment_content(
         N = np.full_like(P, np.nan)
         n = _cluster_kernel(P, solid, N, p.support_window_px, p.support_link, 0.0, labels)
     t_cluster = time.perf_counter()
-    cc = ContainerContent(P, solid, valid, labels)
     flat = labels.ravel()
     counts = np.bincount(flat[flat >= 0], minlength=n)
+    kept = np.flatnonzero(counts >= p.min_points)
+    lut = np.full(n + 1, -1, np.int32)  # cluster id → kept index; index −1 (no cluster) → −1
+    lut[kept] = np.arange(len(kept), dtype=np.int32)
+    seeds = lut[labels]
+    grown = _grow_kernel(P, content, valid, seeds, p.grow_link, p.grow_px, p.fill_px)
+    cc = ContainerContent(P, solid, valid, seeds)
     R_wb, t_wb = T_world_box[:3, :3], T_world_box[:3, 3]
-    inside = np.flatnonzero(flat >= 0)
-    order = inside[np.argsort(flat[inside], kind="stable")]
-    starts = np.searchsorted(flat[order], np.arange(n + 1))
+    core_px = _pixels_by_label(seeds.ravel(), len(kept))
+    mask_px = _pixels_by_label(grown.ravel(), len(kept))
     pts_all = P.reshape(-1, 3)
-    free = ~valid | (content & (labels < 0))
+    free = ~valid | (content & (grown < 0))
 
-    def fit(idx: NDArray[np.int64]) -> PartSegment:
+    def fit(members: list[int]) -> PartSegment:
+        idx = np.concatenate([core_px[k] for k in members])
         pts_box = pts_all[idx].astype(np.float64)
         sub = pts_box[:: max(1, len(pts_box) // p.max_fit_points)]
         c, axes, ext = _principal_axes(sub)
         z = sub[:, 2]
-        top_z = float(np.median(z[z > np.percentile(z, 95) - p.top_band]))
+        z95 = np.partition(z, int(0.95 * (len(z) - 1)))[int(0.95 * (len(z) - 1))]
+        top_z = float(np.median(z[z > z95 - p.top_band]))
         line: CentreLine | None = None
         cyls: tuple[Cylinder, ...] = ()
         if expected is PartKind.PIPE:
@@ -820,12 +964,12 @@ def segment_content(
                 Cylinder(e[0] @ R_wb.T + t_wb, e[1] @ R_wb.T + t_wb, PIPE.outer_radius)
                 for e in fit_cylinders(line, p.cylinder_tol)
             )
-        why = _classify(expected, ext, top_z, line, container)
+        why = _classify(expected, ext, top_z, line, container, p.pipe_min_width)
         return PartSegment(
             expected if not why else PartKind.UNKNOWN,
             pts_box @ R_wb.T + t_wb,
             pts_box,
-            _mask(idx, free, p.fill_px),
+            np.zeros((0, 0), np.bool_),  # the mask of the final segments is set below
             R_wb @ c + t_wb,
             R_wb @ axes,
             ext,
@@ -835,15 +979,16 @@ def segment_content(
             why,
         )
 
-    groups = [order[starts[k] : starts[k + 1]] for k in np.flatnonzero(counts >= p.min_points)]
-    segs = [fit(g) for g in groups]
+    segs = [fit([k]) for k in range(len(kept))]
+    merged = [[k] for k in range(len(kept))]
     if expected is PartKind.PIPE and len(segs) > 1:
         hm = height_map(P, content, container, p.occluder_cell)
         merged = merge_occluded([s.centre_line for s in segs], hm, p)
-        if any(len(m) > 1 for m in merged):
-            keep = [segs[m[0]] for m in merged if len(m) == 1]
-            joined = [fit(np.concatenate([groups[i] for i in m])) for m in merged if len(m) > 1]
-            segs = keep + joined
+        segs = [segs[m[0]] if len(m) == 1 else fit(m) for m in merged]
+    segs = [
+        replace(sg, mask=_mask(np.concatenate([mask_px[k] for k in m]), free, p.fill_px))
+        for sg, m in zip(segs, merged, strict=True)
+    ]
     parts = [s for s in segs if s.kind is not PartKind.UNKNOWN]
     unknown = [s for s in segs if s.kind is PartKind.UNKNOWN]
     parts.sort(key=lambda s: -s.top_z_box)
@@ -890,6 +1035,7 @@ __all__ = [
     "extract_content",
     "fit_cylinders",
     "height_map",
+    "join_cost",
     "merge_occluded",
     "segment_content",
 ]
