@@ -7,11 +7,21 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
+from kittingbot.assets.parts.cad import SUPPORTS, support_mesh
 from kittingbot.bench.recognition_suite import CLASSES, RenderJob, render_job
 from kittingbot.perception.variants.crop import CropParams, tcp_pixel
 from kittingbot.perception.variants.data import Purpose, view_rng
 from kittingbot.perception.variants.infer import UNKNOWN, recognize, shipped_recognizer
-from kittingbot.sim.variant_renders import VariantScene, sample_view
+from kittingbot.sim.variant_renders import (
+    BORDER_PX,
+    FIELD_M,
+    WINDOW_PX,
+    VariantScene,
+    _like_a_support,
+    distractor_specs,
+    exposure_specs,
+    sample_view,
+)
 
 pytestmark = pytest.mark.integration
 
@@ -35,11 +45,64 @@ def test_scene_places_the_part_at_its_grasp(scene: VariantScene) -> None:
         np.testing.assert_allclose(T_world_part, (v.T_world_tcp @ v.T_tcp_part)[:3, 3], atol=1e-9)
         uv, z = tcp_pixel(view.frame, view.T_world_tcp)
         assert 0.6 - 0.05 < z < 1.5 + 0.05
-        assert np.all(np.abs(uv - (scene.info.width - 1) / 2) < 60)
+        # the rendered window is centred on the TCP's pixel and spans FIELD_M at its depth
+        # (near views, whose field would not fit, render the whole WINDOW_PX window)
+        info = view.frame.info
+        assert info.width == info.height == view.frame.depth.shape[0] <= WINDOW_PX
+        if info.width < WINDOW_PX:
+            np.testing.assert_allclose(uv, (info.width - 1) / 2, atol=0.5 + 1e-9)
+            border = (2 * BORDER_PX + 3) * z / info.fx
+            assert info.width * z / info.fx == pytest.approx(FIELD_M, abs=border)
         # the gripper is in front of the camera near the TCP: depth there within 0.15 m of it
         u, r = round(uv[0]), round(uv[1])
         patch = view.frame.depth[r - 15 : r + 16, u - 15 : u + 16]
         assert np.nanmin(np.abs(patch - z)) < 0.15
+
+
+def test_sub_window_is_the_full_image_cropped(scene: VariantScene) -> None:
+    """A view's sub-window render has the same clean depth as the same pixels of the full
+    ``WINDOW_PX`` window (the pinhole sub-image is exact), at near and far distances."""
+    rng = np.random.default_rng(8)
+    full_info = scene.info
+    checked = 0
+    for shape in ("es1", "es2", "pipe", "es1", "es2"):
+        v = sample_view(shape, rng)
+        sub = scene.render(v, rng, noisy=False).frame
+        if sub.info.width == full_info.width:
+            continue  # near views render the whole window
+        checked += 1
+        scene._set_window(full_info)
+        full = scene._renderer.depth_ids(scene.data, scene.CAMERA, full_info.width)[0]
+        u0 = round(full_info.cx - sub.info.cx)
+        v0 = round(full_info.cy - sub.info.cy)
+        h, w = full.shape
+        rows = slice(max(v0, 0), min(v0 + sub.info.height, h))
+        cols = slice(max(u0, 0), min(u0 + sub.info.width, w))
+        ref = full[rows, cols]
+        got = sub.depth[rows.start - v0 : rows.stop - v0, cols.start - u0 : cols.stop - u0]
+        assert ref.size > 0.8 * sub.depth.size
+        np.testing.assert_array_equal(np.isfinite(got), np.isfinite(ref))
+        np.testing.assert_allclose(got, ref, atol=1e-5, equal_nan=True)
+        assert np.isfinite(got).mean() > 0.05  # the part and the gripper are in view
+    assert checked >= 3
+
+
+def test_exposure_shapes_are_solid_and_not_supports() -> None:
+    """Training outliers: seeded, watertight, none within the supports' envelope, and of
+    another family than the benchmark's distractors (mutants keep a support's hole pattern)."""
+    specs = exposure_specs(40, np.random.default_rng(3))
+    again = exposure_specs(40, np.random.default_rng(3))
+    assert specs == again and len({s.code for s in specs}) == 40
+    for s in specs:
+        assert not _like_a_support(s)
+        assert support_mesh(s).is_watertight
+    support_holes = {h for k in SUPPORTS.values() for h in k.holes}
+    mutants = [s for s in specs if s.name.startswith("mutant")]
+    assert 15 <= len(mutants) <= 35
+    assert all(support_holes & set(s.holes) or not s.holes for s in mutants)
+    distractors = distractor_specs(40, np.random.default_rng(3))
+    assert not any(d.bosses for d in distractors)
+    assert any(s.bosses for s in mutants)
 
 
 def test_same_seed_same_renders() -> None:
@@ -64,7 +127,9 @@ def test_shipped_weights_classify_rendered_supports(scene: VariantScene) -> None
             view = scene.render(sample_view(variant, rng), rng)
             pred = recognize(view.frame, view.T_world_tcp)
             assert pred.crop.ok
-            assert pred.probabilities.sum() == pytest.approx(1.0, abs=1e-5)
+            total = pred.probabilities.sum() + pred.reject_probability
+            assert total == pytest.approx(1.0, abs=1e-5)
+            assert pred.confidence == pytest.approx(pred.probabilities.max())
             correct += pred.label == variant
             n += 1
     assert correct >= n - 2

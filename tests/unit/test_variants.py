@@ -30,6 +30,7 @@ from kittingbot.perception.variants.train import (
     TrainConfig,
     TrainResult,
     calibrate_threshold,
+    confidence,
     evaluate,
     loss_fn,
     make_optimizer,
@@ -46,22 +47,22 @@ def expected_parameter_count(cfg: NetConfig) -> int:
         n += 3 * 3 * c_in * f + f
         c_in = f
     d_in = (64 // 16) ** 2 * c_in
-    for h in (*cfg.hidden, cfg.n_classes):
+    for h in (*cfg.hidden, cfg.n_outputs):
         n += d_in * h + h
         d_in = h
     return n
 
 
-@pytest.mark.parametrize("n_classes", [2, 3])
-def test_parameter_count_and_output_shape(n_classes: int) -> None:
-    cfg = NetConfig(n_classes=n_classes)
+@pytest.mark.parametrize(("n_classes", "reject"), [(2, False), (3, False), (2, True)])
+def test_parameter_count_and_output_shape(n_classes: int, reject: bool) -> None:
+    cfg = NetConfig(n_classes=n_classes, reject=reject)
     params = init_params(cfg, jax.random.PRNGKey(0))
     assert parameter_count(params) == expected_parameter_count(cfg)
     assert parameter_count(params) * 4 < 2e6  # float32 weights stay < 2 MB
     kinds = [k for k in jax.tree_util.tree_leaves_with_path(params) if "kernel" in str(k[0])]
     assert len(kinds) == 8  # 4 conv + 4 dense
     out = VariantNet(cfg).apply({"params": params}, jnp.zeros((5, 64, 64, 1)))
-    assert out.shape == (5, n_classes)
+    assert out.shape == (5, n_classes + reject)
     with pytest.raises(ValueError, match="64, 64, 1"):
         VariantNet(cfg).apply({"params": params}, jnp.zeros((5, 32, 32, 1)))
 
@@ -108,6 +109,25 @@ def test_one_training_step_lowers_the_loss_on_a_fixed_batch() -> None:
     after = float(loss_fn(params2, x, y, net, cfg.outlier_weight))
     assert float(reported) == pytest.approx(before, rel=1e-5)
     assert after < before
+
+
+def test_reject_loss_targets_the_reject_output() -> None:
+    """With a reject output the outlier term is the cross-entropy to it: ln 3 at equal logits,
+    near 0 when the reject logit dominates, large when a class logit does; known samples are
+    unaffected by the reject output's target."""
+    cfg = NetConfig(reject=True)
+    net = VariantNet(cfg)
+    zero = jax.tree_util.tree_map(jnp.zeros_like, init_params(cfg, jax.random.PRNGKey(0)))
+    x = jnp.zeros((4, 64, 64, 1))
+    out = jnp.full(4, LABEL_UNKNOWN)
+    assert float(loss_fn(zero, x, out, net, 1.0)) == pytest.approx(np.log(3), rel=1e-6)
+    rejecting = jax.tree_util.tree_map(lambda p: p, zero)
+    rejecting["Dense_3"]["bias"] = jnp.array([0.0, 0.0, 8.0])
+    assert float(loss_fn(rejecting, x, out, net, 1.0)) < 1e-3
+    assert float(loss_fn(rejecting, x, jnp.zeros(4, jnp.int32), net, 1.0)) > 7.0
+    naming = jax.tree_util.tree_map(lambda p: p, zero)
+    naming["Dense_3"]["bias"] = jnp.array([8.0, 0.0, 0.0])
+    assert float(loss_fn(naming, x, out, net, 0.5)) == pytest.approx(0.5 * 8.0, rel=1e-3)
 
 
 def test_outlier_loss_is_minimal_for_uniform_output() -> None:
@@ -186,8 +206,13 @@ def test_threshold_calibration_and_metrics() -> None:
     t = calibrate_threshold(conf, 0.01)
     assert (conf < t).mean() <= 0.01 and (conf <= t).mean() > 0.0
     probs = np.array([[0.9, 0.1], [0.2, 0.8], [0.55, 0.45], [0.51, 0.49]])
-    m = evaluate(probs, np.array([0, 0, LABEL_UNKNOWN, 1], np.int32), threshold=0.6)
+    m = evaluate(probs, np.array([0, 0, LABEL_UNKNOWN, 1], np.int32), threshold=0.6, n_classes=2)
     assert m == {"accuracy": 1 / 3, "false_unknown_rate": 1 / 3, "unknown_recall": 1.0}
+    # a reject output (last column) is no class: it neither wins the argmax nor the confidence
+    probs3 = np.array([[0.5, 0.1, 0.4], [0.3, 0.2, 0.5], [0.1, 0.2, 0.7]])
+    np.testing.assert_allclose(confidence(probs3, 2), [0.5, 0.3, 0.2])
+    m3 = evaluate(probs3, np.array([0, 0, LABEL_UNKNOWN], np.int32), threshold=0.4, n_classes=2)
+    assert m3 == {"accuracy": 1.0, "false_unknown_rate": 0.5, "unknown_recall": 1.0}
 
 
 SHORT = TrainConfig(epochs=6, batch_size=32, learning_rate=3e-3, target_false_unknown=0.05)
@@ -214,8 +239,10 @@ def test_short_training_beats_chance(
         short_run.params, SHORT.net, ("a", "b"), short_run.threshold, CropParams()
     )
     va = short_sets[1]
+    out = rec.outputs(va.images.astype(np.float32))
+    np.testing.assert_allclose(out.sum(axis=1), 1.0, rtol=1e-5)
     probs = rec.probabilities(va.images.astype(np.float32))
-    np.testing.assert_allclose(probs.sum(axis=1), 1.0, rtol=1e-5)
+    np.testing.assert_array_equal(probs, out[:, :2])
     flagged = np.array([rec.label_of(p) == UNKNOWN for p in probs])
     known = va.labels >= 0
     assert flagged[~known].mean() > flagged[known].mean()

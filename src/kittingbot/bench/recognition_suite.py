@@ -4,9 +4,12 @@ Data: each sample is one seeded view (``sim/variant_renders.py``) of a part hang
 gripper, rendered with the PTSS noise model and cropped by the same code as the robot
 (``perception/variants/crop.py``). Samples are drawn from independent streams per shape kind
 (:func:`~kittingbot.perception.variants.data.view_rng`) and rendered in parallel over spawned
-processes. Known classes: ``es1``, ``es2``. Outliers: the pipe and random brackets that are
-neither support (:func:`~kittingbot.sim.variant_renders.distractor_specs`); training, validation
-and the benchmark each draw their own set of brackets, so the benchmark's are new shapes.
+processes. Known classes: ``es1``, ``es2``. Outliers: the pipe and brackets that are neither
+support. Training and validation draw theirs (each its own pool) from
+:func:`~kittingbot.sim.variant_renders.exposure_specs` (mutants of ES1/ES2 and generic stock);
+the benchmark's unknown brackets come from another generator,
+:func:`~kittingbot.sim.variant_renders.distractor_specs`, that training never sees — the
+benchmark measures the rejection of a kind of bracket the network was not shown.
 
 :func:`train_recognizer` renders the training and validation sets, trains, calibrates the
 "unknown" threshold on the validation supports and writes weights + metadata (metrics, times).
@@ -16,8 +19,9 @@ the pipe and ``n / 2`` of new brackets, classified by the shipped weights. Metri
 (argmax over the supports), confusion (rows true es1/es2, columns predicted es1/es2/unknown),
 unknown_recall (outliers flagged unknown; per kind too), false_unknown_rate (supports flagged
 unknown), inference_ms_median (one crop → probabilities, after warm-up), train_seconds (from the
-shipped metadata: optimization only; ``train_render_seconds`` and ``train_total_seconds`` add
-the rendering of the training data).
+shipped metadata: optimization only, wall; ``train_render_seconds`` and ``train_total_seconds``
+add the rendering of the training data; ``train_cpu_seconds`` is the CPU time of both, which a
+loaded machine does not inflate).
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from __future__ import annotations
 import json
 import multiprocessing
 import os
+import resource
 import time
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -34,6 +39,7 @@ from pathlib import Path
 import numpy as np
 from rich.console import Console
 
+from kittingbot.assets.parts.cad import SupportSpec
 from kittingbot.bench.results import SuiteResult, environment, summary
 from kittingbot.perception.variants.crop import CropParams, crop_at_tcp
 from kittingbot.perception.variants.data import LABEL_UNKNOWN, Purpose, VariantDataset, view_rng
@@ -45,24 +51,32 @@ from kittingbot.perception.variants.train import (
     save_weights,
     train,
 )
-from kittingbot.sim.variant_renders import VariantScene, distractor_specs, sample_view
+from kittingbot.sim.variant_renders import (
+    VariantScene,
+    distractor_specs,
+    exposure_specs,
+    sample_view,
+)
 
 CLASSES = ("es1", "es2")
 """The known variants, in output order."""
-OUTLIER_KINDS = ("pipe", "bracket")
-"""Outlier streams: the engine pipe and random distractor brackets."""
-OUTLIER_FRACTION = 0.4
-"""Outlier samples in the training set per known sample (split evenly over the kinds)."""
+OUTLIER_FRACTIONS = {"pipe": 0.1, "bracket": 0.4}
+"""Outlier samples of each stream in the training and validation sets per known sample: the
+engine pipe and brackets of the data set's pool."""
 BRACKET_POOL = 32
-"""Distractor brackets per data set (each outlier bracket sample picks one)."""
-VALIDATION_PER_VARIANT = 500
+"""Unknown brackets of the benchmark (:func:`~kittingbot.sim.variant_renders.distractor_specs`;
+each bracket sample picks one)."""
+EXPOSURE_POOL = 192
+"""Outlier-exposure shapes of the training and of the validation set
+(:func:`~kittingbot.sim.variant_renders.exposure_specs`, another generator than the
+benchmark's)."""
+VALIDATION_PER_VARIANT = 1000
 """Validation (threshold calibration) views per known variant."""
 CHUNK = 200
 """Views per worker task."""
 WORKERS = 2
 """Rendering processes (the machine has 2 cores)."""
 
-_META_KEYS = ("samples_per_variant", "seed", "render_seconds", "train_seconds", "validation")
 _STREAMS = {"es1": 0, "es2": 1, "pipe": 2, "bracket": 3}
 _POOL_STREAM = {Purpose.TRAIN: 7, Purpose.VALIDATION: 8, Purpose.BENCHMARK: 9}
 _scene_cache: dict[tuple[int, int], VariantScene] = {}
@@ -80,12 +94,20 @@ class RenderJob:
     crop: CropParams
 
 
+def bracket_pool(seed: int, purpose: int) -> tuple[SupportSpec, ...]:
+    """The outlier brackets of a data set: exposure shapes for training and validation (each
+    its own draw), distractor brackets of another generator for the benchmark."""
+    rng = np.random.default_rng([seed, _POOL_STREAM[purpose]])
+    if purpose == Purpose.BENCHMARK:
+        return distractor_specs(BRACKET_POOL, rng)
+    return exposure_specs(EXPOSURE_POOL, rng)
+
+
 def _scene(seed: int, purpose: int) -> VariantScene:
     """The render scene of a data set (its bracket pool), built once per process."""
     key = (seed, purpose)
     if key not in _scene_cache:
-        pool_rng = np.random.default_rng([seed, _POOL_STREAM[purpose]])
-        _scene_cache[key] = VariantScene(distractor_specs(BRACKET_POOL, pool_rng))
+        _scene_cache[key] = VariantScene(bracket_pool(seed, purpose))
     return _scene_cache[key]
 
 
@@ -145,8 +167,16 @@ def render_dataset(
 
 
 def _counts(per_variant: int) -> dict[str, int]:
-    n_out = round(OUTLIER_FRACTION * per_variant * len(CLASSES) / len(OUTLIER_KINDS))
-    return {**dict.fromkeys(CLASSES, per_variant), **dict.fromkeys(OUTLIER_KINDS, n_out)}
+    n_known = per_variant * len(CLASSES)
+    outliers = {k: round(f * n_known) for k, f in OUTLIER_FRACTIONS.items()}
+    return {**dict.fromkeys(CLASSES, per_variant), **outliers}
+
+
+def _cpu_seconds() -> float:
+    """CPU time (s, user + system) of this process and its finished children."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 def train_recognizer(
@@ -161,16 +191,19 @@ def train_recognizer(
     ``out_dir``. Returns the weights path."""
     config = config or TrainConfig()
     crop = CropParams()
-    t0 = time.perf_counter()
+    load_start = os.getloadavg()
+    t0, cpu0 = time.perf_counter(), _cpu_seconds()
     train_ds, train_failed = render_dataset(
         _counts(samples_per_variant), seed, Purpose.TRAIN, crop, console=console
     )
     val_ds, val_failed = render_dataset(
         _counts(validation_per_variant), seed, Purpose.VALIDATION, crop, console=console
     )
-    render_s = time.perf_counter() - t0
-    console.print(f"rendering took {render_s:.1f} s")
+    render_s, render_cpu = time.perf_counter() - t0, _cpu_seconds() - cpu0
+    console.print(f"rendering took {render_s:.1f} s ({render_cpu:.1f} s CPU)")
+    cpu1 = _cpu_seconds()
     result = train(train_ds, val_ds, config, seed, log=console.print)
+    train_cpu = _cpu_seconds() - cpu1
     console.print(
         f"training took {result.train_seconds:.1f} s; threshold {result.threshold:.4f}; "
         f"validation {result.metrics}"
@@ -195,6 +228,8 @@ def train_recognizer(
         "render_seconds": render_s,
         "train_seconds": result.train_seconds,
         "total_seconds": time.perf_counter() - t0,
+        "cpu_seconds": {"render": render_cpu, "train": train_cpu},
+        "load_average": {"start": load_start[0], "end": os.getloadavg()[0]},
         "validation": result.metrics,
         "history": result.history,
         "machine": {"cpu": env["cpu"], "cores": env["cores"], "workers": WORKERS},
@@ -259,6 +294,7 @@ def run(n: int | None, seed: int, console: Console, weights_dir: Path = WEIGHTS_
         "train_seconds": float(meta["train_seconds"]),
         "train_render_seconds": float(meta["render_seconds"]),
         "train_total_seconds": float(meta["total_seconds"]),
+        "train_cpu_seconds": float(sum(meta["cpu_seconds"].values())),
         "failed_crops": failed,
     }
     for c, name in enumerate(CLASSES):
@@ -281,6 +317,8 @@ def run(n: int | None, seed: int, console: Console, weights_dir: Path = WEIGHTS_
                 "seed",
                 "render_seconds",
                 "train_seconds",
+                "cpu_seconds",
+                "load_average",
                 "validation",
             )
         },

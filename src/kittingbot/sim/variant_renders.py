@@ -7,11 +7,14 @@ distractor supports), a floor, a table-like box in the background and a camera w
 D435 focal lengths. Every body is placed kinematically (no physics): a part is rigidly attached
 at its grasp in the TCP frame.
 
-To keep a sample cheap the camera renders only a ``WINDOW_PX`` × ``WINDOW_PX`` window of the
-640 × 480 PTSS image around its optical axis (same focal lengths, principal point at the window
-centre: a pinhole sub-image), aimed at the TCP with a small aiming error. The clean depth goes
-through the sensors' noise model (:func:`~kittingbot.sensors.depth_noise.corrupt_depth` with the
-PTSS parameters and a material image: the supports are metal, the pipe rubber).
+To keep a sample cheap the camera renders only a window of the PTSS image (same focal lengths
+and pixel grid as a ``WINDOW_PX`` × ``WINDOW_PX`` image centred on the optical axis, which is
+aimed at the TCP with a small aiming error): the square of pixels centred on the TCP's
+projection that spans ``FIELD_M`` at the TCP's depth plus ``BORDER_PX`` (a pinhole sub-image;
+its ``CameraInfo`` carries the shifted principal point). Far views cost a fraction of near ones.
+The clean depth goes through the sensors' noise model
+(:func:`~kittingbot.sensors.depth_noise.corrupt_depth` with the PTSS parameters and a material
+image: the supports are metal, the pipe rubber).
 
 Randomized per view (:func:`sample_view`): grasp offset along the plate / hose, grasp depth,
 the part's swing about the closing axis, which finger holds the flange, the finger opening
@@ -31,6 +34,7 @@ from numpy.typing import NDArray
 from kittingbot.assets.parts.cad import (
     PIPE,
     SUPPORTS,
+    Boss,
     Hole,
     Rib,
     SupportSpec,
@@ -55,7 +59,13 @@ F64 = NDArray[np.float64]
 F32 = NDArray[np.float32]
 
 WINDOW_PX = 296
-"""Side (px) of the rendered window: covers a 0.29 m crop at the nearest distance (f ≈ 612 px)."""
+"""Side (px) of the largest rendered window, centred on the optical axis: 0.29 m at the nearest
+distance (f ≈ 612 px). Views nearer than ≈ 0.63 m, whose TCP-centred field would not fit, render
+all of it."""
+FIELD_M = 0.3
+"""m, side of the rendered field at the TCP's depth (the recognizer crops 0.28 m)."""
+BORDER_PX = 4
+"""px added on each side of the field (room for the noise model's filters)."""
 DISTANCE_RANGE = (0.6, 1.5)
 """m, PTSS optical centre to TCP."""
 ELEVATION_RANGE = (0.15, 0.8)
@@ -98,7 +108,7 @@ def distractor_specs(n: int, rng: np.random.Generator) -> tuple[SupportSpec, ...
         )
         holes = []
         for _ in range(int(rng.integers(0, 6))):
-            d = rng.uniform(0.008, 0.025)
+            d = min(rng.uniform(0.008, 0.025), (H - 0.012) / 2 - 0.001)
             holes.append(
                 Hole(
                     float(rng.uniform(-L / 2 + d, L / 2 - d)),
@@ -111,6 +121,142 @@ def distractor_specs(n: int, rng: np.random.Generator) -> tuple[SupportSpec, ...
             SupportSpec(f"distractor {k}", f"d{k}", L, H, t, max(fl, 0.0), t, ribs, tuple(holes))
         )
     return tuple(out)
+
+
+def _fit_holes(holes: tuple[Hole, ...], L: float, H: float, t_flange: float) -> tuple[Hole, ...]:
+    """The holes that still lie inside a plate of length ``L`` and height ``H`` (m)."""
+    return tuple(
+        h
+        for h in holes
+        if abs(h.x) + h.diameter / 2 < L / 2 - 0.003
+        and h.diameter / 2 + 0.003 < h.z < H - t_flange - h.diameter / 2 - 0.003
+    )
+
+
+def _ribs_under(
+    xs: F64, flange: float, H: float, t_flange: float, rng: np.random.Generator
+) -> tuple[Rib, ...]:
+    """Ribs at ``xs`` under a flange of length ``flange`` (none below 15 mm of flange)."""
+    if flange < 0.015:
+        return ()
+    leg_z_max = max(0.6 * (H - t_flange), 0.01)
+    return tuple(
+        Rib(
+            float(x),
+            float(rng.uniform(0.005, 0.012)),
+            float(rng.uniform(0.5, 0.9) * flange),
+            float(min(rng.uniform(0.02, 0.045), leg_z_max)),
+        )
+        for x in xs
+    )
+
+
+def _like_a_support(s: SupportSpec) -> bool:
+    """Whether ``s`` has the envelope (plate, flange within 8–15 mm), rib count and boss of ES1
+    or ES2: too close to call an outlier."""
+    return any(
+        abs(s.plate_length - k.plate_length) < 0.015
+        and abs(s.plate_height - k.plate_height) < 0.012
+        and abs(s.plate_thickness - k.plate_thickness) < 0.006
+        and abs(s.flange_length - k.flange_length) < 0.01
+        and len(s.ribs) == len(k.ribs)
+        and bool(s.bosses) == bool(k.bosses)
+        for k in SUPPORTS.values()
+    )
+
+
+def _mutant_spec(code: str, rng: np.random.Generator) -> SupportSpec:
+    """ES1 or ES2 with one to three visible changes (flange ±12–30 mm, plate length ±20–50 mm,
+    plate height ±15–40 mm, other ribs, boss added/removed/moved, a much thicker plate); a rib
+    change alone is too subtle and comes with a flange change; redrawn while
+    :func:`_like_a_support`."""
+    while True:
+        spec = _mutate(code, rng)
+        if not _like_a_support(spec):
+            return spec
+
+
+def _mutate(code: str, rng: np.random.Generator) -> SupportSpec:
+    base = SUPPORTS["es1" if rng.random() < 0.5 else "es2"]
+    L, H, t = base.plate_length, base.plate_height, base.plate_thickness
+    fl, tf = base.flange_length, base.flange_thickness
+    ribs, bosses, holes = base.ribs, base.bosses, base.holes
+    changes = list(rng.choice(6, size=int(rng.integers(1, 4)), replace=False))
+    if changes == [3]:
+        changes = [3, 0]
+    for c in changes:
+        sign = 1.0 if rng.random() < 0.5 else -1.0
+        if c == 0:
+            fl = float(np.clip(fl + sign * rng.uniform(0.012, 0.03), 0.0, 0.09))
+            fl = fl if fl >= 0.008 else 0.0
+        elif c == 1:
+            L = float(L + sign * rng.uniform(0.02, 0.05))
+        elif c == 2:
+            H = float(H + sign * rng.uniform(0.015, 0.04))
+        elif c == 3:
+            n_ribs = int(rng.choice([k for k in range(4) if k != len(ribs)]))
+            xs = np.sort(rng.uniform(-0.4 * L, 0.4 * L, n_ribs)) if n_ribs > 1 else np.zeros(n_ribs)
+            ribs = _ribs_under(xs, max(fl, 0.016), H, tf, rng)
+        elif c == 4:
+            if bosses and rng.random() < 0.5:
+                bosses = ()
+            else:
+                x, z = rng.uniform(-0.3, 0.3) * L, rng.uniform(0.3, 0.6) * H
+                d = rng.uniform(0.02, 0.035)
+                bosses = (Boss(float(x), float(z), float(d), float(rng.uniform(0.008, 0.02))),)
+                holes = (*holes, Hole(float(x), float(z), float(0.45 * d)))
+        else:
+            t = float(rng.uniform(0.015, 0.03))
+    ribs = tuple(r for r in ribs if abs(r.x) < L / 2 - r.thickness) if fl >= 0.015 else ()
+    ribs = tuple(
+        Rib(r.x, r.thickness, min(r.leg_y, 0.9 * fl), min(r.leg_z, 0.6 * (H - tf))) for r in ribs
+    )
+    holes = _fit_holes(holes, L, H, tf)
+    bores = {(h.x, h.z) for h in holes}
+    bosses = tuple(b for b in bosses if (b.x, b.z) in bores)
+    return SupportSpec(f"mutant {code}", code, L, H, t, fl, tf, ribs, holes, bosses)
+
+
+def _stock_spec(code: str, rng: np.random.Generator) -> SupportSpec:
+    """Generic stock: a flat plate, a thick block or a long angle profile, sizes mostly outside
+    the supports' (plate 0.04–0.32 × 0.03–0.22 m, 3–60 mm thick, flange none or 10–120 mm)."""
+    form = int(rng.integers(3))
+    if form == 0:  # plate
+        L, H, t = rng.uniform(0.05, 0.3), rng.uniform(0.04, 0.2), rng.uniform(0.003, 0.012)
+        fl, tf = 0.0, t
+    elif form == 1:  # block
+        L, H, t = rng.uniform(0.04, 0.16), rng.uniform(0.03, 0.12), rng.uniform(0.02, 0.06)
+        fl, tf = 0.0, t
+    else:  # angle profile
+        L, H = rng.uniform(0.2, 0.32), rng.uniform(0.03, 0.22)
+        t = rng.uniform(0.003, 0.012)
+        fl, tf = rng.uniform(0.01, 0.12), rng.uniform(0.003, 0.012)
+    holes = []
+    for _ in range(int(rng.integers(0, 4))):
+        d = rng.uniform(0.006, 0.03)
+        holes.append(Hole(float(rng.uniform(-0.4, 0.4) * L), float(rng.uniform(0.2, 0.6) * H), d))
+    return SupportSpec(
+        f"stock {code}",
+        code,
+        float(L),
+        float(H),
+        float(t),
+        float(fl),
+        float(tf),
+        (),
+        _fit_holes(tuple(holes), L, H, tf),
+    )
+
+
+def exposure_specs(n: int, rng: np.random.Generator) -> tuple[SupportSpec, ...]:
+    """``n`` outlier-exposure shapes for training (seeded), codes ``x<k>``: two thirds mutants
+    of ES1/ES2 (one to three visible changes), one third generic stock (plates, blocks, angle
+    profiles). A different generator from :func:`distractor_specs` (the benchmark's unknown
+    brackets), so the benchmark's outliers are of a kind the network never saw."""
+    return tuple(
+        _mutant_spec(f"x{k}", rng) if rng.random() < 2 / 3 else _stock_spec(f"x{k}", rng)
+        for k in range(n)
+    )
 
 
 @dataclass(frozen=True)
@@ -217,9 +363,18 @@ class _DepthIdRenderer(CameraRenderer):
     """One segmentation pass that returns metric depth and per-pixel geom ids together (half
     the cost of :meth:`CameraRenderer.render` with ``segmentation``; no colour image)."""
 
-    def depth_ids(self, data: mujoco.MjData, camera: str) -> tuple[F32, NDArray[np.int32]]:
-        """Depth (h, w) float32 in m (NaN: nothing hit) and geom ids (h, w), −1 background."""
-        self._check_size(camera)
+    def depth_ids(
+        self, data: mujoco.MjData, camera: str, side: int
+    ) -> tuple[F32, NDArray[np.int32]]:
+        """Depth (side, side) float32 in m (NaN: nothing hit) and geom ids, −1 background, of
+        ``camera`` whose model resolution is ``side`` × ``side`` (≤ the renderer's size)."""
+        if tuple(self._model.cam_resolution[camera_id(self._model, camera)]) != (side, side):
+            raise ValueError(f"camera '{camera}' is not {side}×{side}")
+        if side > min(self._w, self._h):
+            raise ValueError(f"a {side}×{side} view exceeds the {self._w}×{self._h} renderer")
+        self._rect = mujoco.MjrRect(0, 0, side, side)
+        self._rgb = np.empty((side, side, 3), np.uint8)
+        self._zbuf = np.empty((side, side), np.float32)
         self._cam.fixedcamid = camera_id(self._model, camera)
         self._make_current()
         mujoco.mjv_updateScene(
@@ -271,7 +426,8 @@ class VariantScene:
 
     @property
     def info(self) -> CameraInfo:
-        """Intrinsics of the rendered window (PTSS focal lengths, principal point centred)."""
+        """Intrinsics of the largest window (PTSS focal lengths, principal point centred);
+        each view renders a sub-window of it (:meth:`window_info`)."""
         c = (WINDOW_PX - 1) / 2.0
         i = PTSS_SPEC.info
         return CameraInfo(WINDOW_PX, WINDOW_PX, i.fx, i.fy, c, c)
@@ -369,17 +525,43 @@ class VariantScene:
         mujoco.mj_kinematics(m, d)
         mujoco.mj_camlight(m, d)
 
+    def window_info(self, T_world_cam: F64, T_world_tcp: F64) -> CameraInfo:
+        """Intrinsics of the sub-window of :attr:`info` rendered for a TCP at ``T_world_tcp``
+        seen from the optical frame ``T_world_cam`` (both (4, 4), world): ``FIELD_M`` at the
+        TCP's depth plus ``BORDER_PX``, centred on the TCP's pixel; the whole window when the
+        TCP is behind the camera or the sub-window would not be smaller."""
+        full = self.info
+        p_cam = (invert(T_world_cam) @ T_world_tcp[:, 3])[:3]
+        half = BORDER_PX + int(np.ceil(full.fx * FIELD_M / max(p_cam[2], 1e-9) / 2))
+        if p_cam[2] <= 0.0 or 2 * half + 1 >= WINDOW_PX:
+            return full
+        uv = full.project(p_cam[None, :])[0]
+        u0, v0 = round(uv[0]) - half, round(uv[1]) - half
+        side = 2 * half + 1
+        return CameraInfo(side, side, full.fx, full.fy, full.cx - u0, full.cy - v0)
+
+    def _set_window(self, info: CameraInfo) -> None:
+        """Give the model's camera the intrinsics ``info`` (pixel pitch 10 µm)."""
+        k = 1e-5
+        ppx, ppy = mujoco_principal_pixel(info)
+        m = self.model
+        m.cam_resolution[self._cid] = [info.width, info.height]
+        m.cam_sensorsize[self._cid] = [info.width * k, info.height * k]
+        m.cam_intrinsic[self._cid] = [info.fx * k, info.fy * k, ppx * k, ppy * k]
+
     def render(self, v: ViewParams, rng: np.random.Generator, noisy: bool = True) -> VariantView:
-        """Render view ``v``; with ``noisy`` the depth goes through the PTSS noise model."""
+        """Render view ``v`` (the sub-window of :meth:`window_info`); with ``noisy`` the depth
+        goes through the PTSS noise model."""
         self.pose(v)
-        depth, ids = self._renderer.depth_ids(self.data, self.CAMERA)
-        info = self.info
+        T_cam = T_world_optical(self.data, self._cid)
+        info = self.window_info(T_cam, self._T_world_tcp())
+        self._set_window(info)
+        depth, ids = self._renderer.depth_ids(self.data, self.CAMERA, info.width)
         if noisy:
             material = self._material_lut[ids + 1]
             depth = depth_noise.corrupt_depth(
                 depth, info, rng, depth_noise.PTSS_CAMERA.depth, material
             )
-        T_cam = T_world_optical(self.data, self._cid)
         color = np.zeros((*depth.shape, 3), np.uint8)
         frame = RGBDFrame(color, depth, info, T_cam, 0.0, self.CAMERA)
         return VariantView(frame, self._T_world_tcp(), v)
@@ -390,11 +572,14 @@ class VariantScene:
 
 
 __all__ = [
+    "BORDER_PX",
     "DISTANCE_RANGE",
+    "FIELD_M",
     "WINDOW_PX",
     "VariantScene",
     "VariantView",
     "ViewParams",
     "distractor_specs",
+    "exposure_specs",
     "sample_view",
 ]

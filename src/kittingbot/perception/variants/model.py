@@ -1,8 +1,9 @@
 """The variant network of paper §4.3 / Fig. 5 (Flax): 4 × (conv 3×3 + ReLU + 2×2 max-pool),
-then 4 fully connected layers, softmax over ``n_classes``.
+then 4 fully connected layers, softmax over ``n_classes`` (plus, with ``reject``, one output for
+"none of them", trained on outlier shapes).
 
 Input (batch, 64, 64, 1) float32 normalized depth (see ``crop.py``); output logits
-(batch, n_classes). Channel and layer widths are not given in the paper; these are chosen small
+(batch, n_outputs). Channel and layer widths are not given in the paper; these are chosen small
 for CPU inference (≈ 0.2 M parameters, < 1 MB of float32 weights).
 """
 
@@ -22,11 +23,18 @@ INPUT_SHAPE = (64, 64, 1)
 @dataclass(frozen=True)
 class NetConfig:
     """Widths: ``conv_features`` of the 4 conv layers, ``hidden`` of the 3 hidden dense layers
-    (the 4th dense layer is the ``n_classes`` output)."""
+    (the 4th dense layer is the output: ``n_classes`` logits, plus a reject logit (last) with
+    ``reject``)."""
 
     n_classes: int = 2
     conv_features: tuple[int, int, int, int] = (8, 16, 32, 64)
     hidden: tuple[int, int, int] = (128, 64, 32)
+    reject: bool = False
+
+    @property
+    def n_outputs(self) -> int:
+        """Logits per input: the classes, then the reject output if any."""
+        return self.n_classes + int(self.reject)
 
 
 def max_pool_2x2(x: jax.Array) -> jax.Array:
@@ -37,7 +45,7 @@ def max_pool_2x2(x: jax.Array) -> jax.Array:
 
 
 class VariantNet(nn.Module):
-    """Conv-pool ×4, dense ×4; returns logits (batch, n_classes)."""
+    """Conv-pool ×4, dense ×4; returns logits (batch, n_outputs)."""
 
     config: NetConfig
 
@@ -52,11 +60,11 @@ class VariantNet(nn.Module):
         x = x.reshape((x.shape[0], -1))
         for h in self.config.hidden:
             x = nn.relu(nn.Dense(h)(x))
-        return nn.Dense(self.config.n_classes)(x)
+        return nn.Dense(self.config.n_outputs)(x)
 
 
 def logits(net: VariantNet, params: Any, x: jax.Array) -> jax.Array:
-    """Logits (batch, n_classes) of ``net`` with ``params`` on crops ``x`` (batch, 64, 64, 1)."""
+    """Logits (batch, n_outputs) of ``net`` with ``params`` on crops ``x`` (batch, 64, 64, 1)."""
     return cast(jax.Array, net.apply({"params": params}, x))
 
 

@@ -1,11 +1,12 @@
 """Training of the variant network, its "unknown" threshold, and the weights file.
 
 Loss: cross-entropy on the known classes plus, on outlier samples (label ``LABEL_UNKNOWN``: a
-pipe or a bracket that is neither variant), the cross-entropy to the uniform distribution
-("outlier exposure", Hendrycks et al., ICLR 2019) weighted by ``outlier_weight``: the network
-learns to be unsure on parts it must not name. A part is "unknown" when its largest softmax
-probability is below ``threshold``, calibrated on held-out known samples so that at most
-``target_false_unknown`` of them are rejected. AdamW with a cosine schedule; the JAX PRNG key and
+pipe or a bracket that is neither variant), weighted by ``outlier_weight`` ("outlier exposure",
+Hendrycks et al., ICLR 2019): with a reject output (``NetConfig.reject``) the cross-entropy to
+it, without one the cross-entropy to the uniform distribution over the classes. A part is
+"unknown" when its largest class probability (:func:`confidence`) is below ``threshold``,
+calibrated on held-out known samples so that at most ``target_false_unknown`` of them are
+rejected. AdamW with a cosine schedule; the JAX PRNG key and
 the shuffling generator both come from ``seed`` (CPU XLA: same seed, same weights).
 """
 
@@ -38,13 +39,13 @@ class TrainConfig:
     ``learning_rate`` (cosine decay to 0), AdamW ``weight_decay``; ``outlier_weight`` of the
     outlier-exposure term; ``target_false_unknown`` for the threshold calibration."""
 
-    epochs: int = 6
+    epochs: int = 8
     batch_size: int = 128
     learning_rate: float = 3e-3
     weight_decay: float = 1e-4
     outlier_weight: float = 1.0
     target_false_unknown: float = 0.005
-    net: NetConfig = field(default_factory=NetConfig)
+    net: NetConfig = field(default_factory=lambda: NetConfig(reject=True))
 
 
 @dataclass(frozen=True)
@@ -66,9 +67,10 @@ def loss_fn(
     """Mean loss of a batch: x (b, 64, 64, 1), y (b,) int (``LABEL_UNKNOWN`` for outliers)."""
     logp = jax.nn.log_softmax(logits(net, params, x))
     known = y >= 0
-    ce = -jnp.take_along_axis(logp, jnp.maximum(y, 0)[:, None], axis=1)[:, 0]
-    uniform = -jnp.mean(logp, axis=1)
-    return jnp.mean(jnp.where(known, ce, outlier_weight * uniform))
+    target = jnp.where(known, y, net.config.n_classes if net.config.reject else 0)
+    ce = -jnp.take_along_axis(logp, target[:, None], axis=1)[:, 0]
+    outlier = ce if net.config.reject else -jnp.mean(logp, axis=1)
+    return jnp.mean(jnp.where(known, ce, outlier_weight * outlier))
 
 
 def make_optimizer(config: TrainConfig, steps: int) -> optax.GradientTransformation:
@@ -94,14 +96,20 @@ def make_step(
 def predict_probs(
     params: Any, config: NetConfig, images: NDArray[Any], batch: int = 512
 ) -> NDArray[np.float64]:
-    """Softmax probabilities (n, n_classes) of crops (n, 64, 64, 1)."""
+    """Softmax probabilities (n, n_outputs) of crops (n, 64, 64, 1)."""
     net = VariantNet(config)
     apply = jax.jit(lambda p, x: jax.nn.softmax(logits(net, p, x)))
     out = [
         np.asarray(apply(params, jnp.asarray(images[i : i + batch], jnp.float32)))
         for i in range(0, len(images), batch)
     ]
-    return np.concatenate(out).astype(np.float64) if out else np.zeros((0, config.n_classes))
+    return np.concatenate(out).astype(np.float64) if out else np.zeros((0, config.n_outputs))
+
+
+def confidence(probs: NDArray[np.float64], n_classes: int) -> NDArray[np.float64]:
+    """Largest class probability (n,) of softmax outputs (n, n_outputs) (the reject output, if
+    any, is last and not a class)."""
+    return np.asarray(probs[:, :n_classes].max(axis=1), np.float64)
 
 
 def calibrate_threshold(max_prob_known: NDArray[np.float64], target_false_unknown: float) -> float:
@@ -113,15 +121,16 @@ def calibrate_threshold(max_prob_known: NDArray[np.float64], target_false_unknow
 
 
 def evaluate(
-    probs: NDArray[np.float64], labels: NDArray[np.int32], threshold: float
+    probs: NDArray[np.float64], labels: NDArray[np.int32], threshold: float, n_classes: int
 ) -> dict[str, float]:
-    """accuracy (argmax on known samples), false_unknown_rate (known below the threshold),
-    unknown_recall (outliers below the threshold); NaN where a set is empty."""
+    """accuracy (argmax over the classes on known samples), false_unknown_rate (known below the
+    threshold), unknown_recall (outliers below the threshold); NaN where a set is empty."""
     known = labels >= 0
-    conf = probs.max(axis=1)
+    conf = confidence(probs, n_classes)
+    arg = probs[:, :n_classes].argmax(axis=1)
     nan = float("nan")
     return {
-        "accuracy": float((probs[known].argmax(1) == labels[known]).mean()) if known.any() else nan,
+        "accuracy": float((arg[known] == labels[known]).mean()) if known.any() else nan,
         "false_unknown_rate": float((conf[known] < threshold).mean()) if known.any() else nan,
         "unknown_recall": float((conf[~known] < threshold).mean()) if (~known).any() else nan,
     }
@@ -138,6 +147,7 @@ def train(
     if (train_ds.labels >= config.net.n_classes).any():
         raise ValueError(f"labels must be < n_classes = {config.net.n_classes} or {LABEL_UNKNOWN}")
     net = VariantNet(config.net)
+    n = config.net.n_classes
     rng = np.random.default_rng([seed, 11])
     params = init_params(config.net, jax.random.PRNGKey(seed))
     steps = config.epochs * (len(train_ds) // config.batch_size)
@@ -153,7 +163,7 @@ def train(
             losses.append(loss)
         probs = predict_probs(params, config.net, val_ds.images)
         known = val_ds.labels >= 0
-        acc = float((probs[known].argmax(1) == val_ds.labels[known]).mean())
+        acc = float((probs[known, :n].argmax(1) == val_ds.labels[known]).mean())
         history.append({"epoch": epoch + 1, "loss": float(np.mean(losses)), "val_accuracy": acc})
         if log is not None:
             loss_mean = history[-1]["loss"]
@@ -161,8 +171,8 @@ def train(
     train_seconds = time.perf_counter() - t0
     probs = predict_probs(params, config.net, val_ds.images)
     known = val_ds.labels >= 0
-    threshold = calibrate_threshold(probs[known].max(axis=1), config.target_false_unknown)
-    metrics = evaluate(probs, val_ds.labels, threshold)
+    threshold = calibrate_threshold(confidence(probs, n)[known], config.target_false_unknown)
+    metrics = evaluate(probs, val_ds.labels, threshold, n)
     return TrainResult(params, threshold, history, train_seconds, metrics)
 
 
@@ -193,6 +203,7 @@ __all__ = [
     "TrainConfig",
     "TrainResult",
     "calibrate_threshold",
+    "confidence",
     "config_dict",
     "evaluate",
     "load_weights",
