@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from kittingbot.sim.simulation import Simulation
-from kittingbot.sim.workers import ARM_LENGTH, Workers, _along
+from kittingbot.sim.workers import ARM_LENGTH, Reaction, Workers, _along, speed_factor, walk_gap
 
 pytestmark = pytest.mark.integration
 
@@ -50,3 +50,104 @@ def test_reach_puts_the_hand_in_the_container(showcase_world) -> None:
     # the hand is over the container's opening, below its rim
     local = np.linalg.solve(box, np.append(hand, 1.0))[:3]
     assert abs(local[0]) < 0.3 and abs(local[1]) < 0.2 and local[2] < 0.0
+
+
+def _crossing_world(
+    reaction: Reaction | None, path: str = "[[0.1, -1.7], [0.1, 1.7]]", loop: bool = False
+):
+    """The compact room with one worker walking along y straight through the robot's base."""
+    from dataclasses import replace
+
+    from kittingbot.config import apply_overrides, load_scenario
+    from kittingbot.sim.world import build_world
+
+    w = f'{{"name": "w", "path_m": {path}, "speed_mps": 1.2, "loop": {str(loop).lower()}}}'
+    sc = apply_overrides(
+        load_scenario("compact"),
+        ["robot.start={x_m: 0.0, y_m: 0.6, yaw_deg: 0.0}", f"workers=[{w}]"],
+    )
+    world = build_world(sc, seed=0)
+    return replace(world, workers=tuple(replace(p, reaction=reaction) for p in world.workers))
+
+
+def _gap_to_base(sim: Simulation) -> float:
+    """Distance (m) from the worker's body centre to the base footprint, minus the body radius."""
+    from kittingbot.assets.robot import BASE_FOOTPRINT
+    from kittingbot.config import WORKER_RADIUS_M
+
+    p = sim.body_pose("worker_w")[:2, 3]
+    x, y, _ = sim.true_base_pose()  # yaw 0
+    ex = max(abs(p[0] - x) - BASE_FOOTPRINT[0] / 2, 0.0)
+    ey = max(abs(p[1] - y) - BASE_FOOTPRINT[1] / 2, 0.0)
+    return float(np.hypot(ex, ey)) - WORKER_RADIUS_M
+
+
+def test_seeing_worker_stops_short_of_a_standing_base_and_blind_one_walks_into_it() -> None:
+    sim = Simulation(_crossing_world(Reaction()), seed=0, noise=False)
+    gaps = []
+    for _ in range(80):  # 4 s: blind, the worker would reach the base after ≈ 1.6 s
+        sim.step(0.05)
+        gaps.append(_gap_to_base(sim))
+        assert not sim.robot_contacts()
+    # stopped in front of the base at about the personal distance (never closer), and stays
+    r = Reaction()
+    stop = r.stop_gap + r.corridor_half_width - 0.25
+    assert min(gaps) > stop - 0.01 and gaps[-1] < stop + 0.1
+    assert abs(gaps[-1] - gaps[-10]) < 0.01
+    lag = sim.workers.lag(0)
+    assert lag > 1.0  # behind its blind walk
+    blind = Simulation(_crossing_world(None), seed=0, noise=False)
+    touched = False
+    for _ in range(80):
+        blind.step(0.05)
+        touched |= bool(blind.robot_contacts())
+    assert touched and blind.workers.lag(0) == 0.0
+
+
+def test_worker_walks_on_when_the_base_leaves_and_rewinds_with_the_clock() -> None:
+    sim = Simulation(_crossing_world(Reaction()), seed=0, noise=False)
+    sim.step(3.0)
+    state = sim.save_state()
+    p_stop = sim.body_pose("worker_w")[:2, 3].copy()
+    sim.base.set_command(np.array([0.0, 0.0, 0.0]))
+    sim.teleport_joints(("base_x",), np.array([2.0]))  # the base is out of the way
+    sim.step(2.5)
+    p_after = sim.body_pose("worker_w")[:2, 3]
+    assert p_after[1] - p_stop[1] > 0.8  # walking again (after the reaction time, accelerating)
+    sim.restore_state(state)
+    sim.step(0.5)
+    # back at t = 3 s with the base in the way: as if the base had never left
+    ref = Simulation(_crossing_world(Reaction()), seed=0, noise=False)
+    ref.step(3.5)
+    p_ref = ref.body_pose("worker_w")[:2, 3]
+    assert np.allclose(sim.body_pose("worker_w")[:2, 3], p_ref, atol=1e-4)
+    assert np.linalg.norm(p_ref - p_stop) < 0.02
+
+
+def test_walk_gap_against_a_rectangle() -> None:
+    half = (0.5, 0.25)
+    # straight at the long side from 2 m: the disc (r 0.3) touches at 2 − 0.25 − 0.3
+    assert walk_gap((0.0, 2.0), -np.pi / 2, 0.3, (0.0, 0.0, 0.0), half) == pytest.approx(1.45)
+    # walking away, or passing beside with room to spare
+    assert walk_gap((0.0, 2.0), np.pi / 2, 0.3, (0.0, 0.0, 0.0), half) == np.inf
+    assert walk_gap((0.9, 2.0), -np.pi / 2, 0.3, (0.0, 0.0, 0.0), half) == np.inf
+    # grazing a corner: the rounded corner at (0.5, 0.25), disc centre on x = 0.7
+    d = walk_gap((0.7, 2.0), -np.pi / 2, 0.3, (0.0, 0.0, 0.0), half)
+    assert d == pytest.approx(2.0 - 0.25 - np.sqrt(0.3**2 - 0.2**2))
+    # the rectangle turned by 90°: now its short side faces the walker
+    assert walk_gap((0.0, 2.0), -np.pi / 2, 0.3, (0.0, 0.0, np.pi / 2), half) == pytest.approx(1.2)
+    r = Reaction()
+    assert speed_factor(r.slow_gap + 0.1, r) == 1.0 and speed_factor(r.stop_gap, r) == 0.0
+
+
+def test_worker_turning_back_at_the_end_of_the_path_does_not_walk_into_the_base() -> None:
+    """Walking away from the base, then turning back 1 m further on towards it: the person looks
+    back before turning and does not walk into the base (blind, they do)."""
+    path = "[[0.1, -0.2], [0.1, -1.2], [0.1, 1.0]]"
+    for reaction, touches in ((Reaction(), False), (None, True)):
+        sim = Simulation(_crossing_world(reaction, path), seed=0, noise=False)
+        touched = False
+        for _ in range(60):
+            sim.step(0.05)
+            touched |= bool(sim.robot_contacts())
+        assert touched is touches

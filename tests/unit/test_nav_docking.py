@@ -143,3 +143,35 @@ def test_pose_at_a_table_edge() -> None:
     # the staging pose backs away from the edge, the picking pose is free of the table
     st = staging_pose(pose, approach, 0.15)
     assert np.allclose(st[:2], [1.5, pose[1] - 0.15])
+
+
+def test_docking_taken_over_at_speed_brakes_into_the_pose_without_overshoot() -> None:
+    """Handed over at 0.3 m/s at the staging pose (as the navigator does), the discrete loop
+    (one command per 80 ms scan) brakes within the limits and never passes the goal."""
+    rng = np.random.default_rng(3)
+    seg, legs = _walls_and_legs()
+    goal = np.array([0.2, 1.1 - 0.5 * FP.width - 0.05, np.pi / 2])  # front 5 cm from the edge
+    start = staging_pose(goal, (1.0, 0.0), 0.15)
+    truth, twist = start.copy(), np.array([0.3, 0.0, 0.0])  # base frame: forward, into the goal
+    dock = DockingController(seg, legs, footprint=FP)
+    est = LocalizationEstimate(truth.copy(), np.eye(3) * 1e-4, 0.0, 0, 0.0)
+    dt, t, cmd, past = 0.08, 0.0, None, []
+    while t < 5.0:
+        pts = scan_points_base(
+            [synth_scan(seg, truth, T, rng, noise_std=0.005, circles_world=legs) for T in MOUNTS]
+        )
+        step = dock.step(est, twist, pts, goal, t, dt)
+        cmd = step.command
+        if cmd.mode is CommandMode.ARRIVED:
+            break
+        assert abs(np.hypot(*cmd.twist_base[:2]) - np.hypot(*twist[:2])) <= 0.5 * dt + 1e-9
+        twist = cmd.twist_base
+        truth = se2_compose(truth, twist * dt)
+        est = LocalizationEstimate(
+            se2_compose(step.estimate.pose, twist * dt), step.estimate.covariance, 0.0, 0, t
+        )
+        past.append(float(truth[1] - goal[1]))  # the approach runs along world +y
+        t += dt
+    assert cmd is not None and cmd.mode is CommandMode.ARRIVED
+    assert max(past) < 0.002  # never more than 2 mm past the goal
+    assert t < 1.5  # 15 cm from 0.3 m/s: about a second

@@ -192,3 +192,51 @@ def test_does_not_turn_a_corner_into_a_wall_beside_it() -> None:
     far = wall + np.array([0.0, 1.0])  # with room to turn it turns
     cmd = lp.step(np.zeros(3), np.zeros(3), far, 0.1, 0.1)
     assert cmd.twist_base[2] > 0.0
+
+
+def _run_free(lp: LocalPlanner, start: np.ndarray, t_max: float, dt: float = 0.08):
+    """The planner on a kinematic robot in an empty room; the trace of (t, pose, command)."""
+    pose, twist, t, trace = start.astype(float).copy(), np.zeros(3), 0.0, []
+    far = np.array([[9.0, 9.0]])  # no obstacle within reach
+    while t < t_max:
+        cmd = lp.step(pose, twist, far, t, dt)
+        trace.append((t, pose.copy(), cmd))
+        if cmd.mode is CommandMode.ARRIVED:
+            break
+        twist = cmd.twist_base
+        pose = se2_compose(pose, twist * dt)
+        t += dt
+    return trace
+
+
+def test_a_long_turn_starts_at_once_and_the_drive_waits_for_it() -> None:
+    # 1.5 m with a half turn: the turn (π / w_max ≈ 3.9 s) is the longer part
+    path = Path2D(np.array([[0.0, 0.0, 0.0], [1.5, 0.0, np.pi - 0.01]])).resampled(0.05)
+    lp = LocalPlanner(FP, LIM)
+    lp.set_path(path)
+    trace = _run_free(lp, path.poses[0], 20.0)
+    t_end, _, cmd = trace[-1]
+    assert cmd.mode is CommandMode.ARRIVED
+    w = np.array([c.twist_base[2] for _, _, c in trace])
+    t_full = next(t for (t, _, _), wk in zip(trace, w, strict=True) if wk >= LIM.w_max - 1e-6)
+    assert t_full <= LIM.w_max / LIM.alpha_max + 0.3  # full yaw rate as soon as the ramp allows
+    t_turn = (np.pi - 0.01) / LIM.w_max + LIM.w_max / LIM.alpha_max  # trapezoid, rest to rest
+    assert t_end < 1.15 * t_turn
+    # the drive does not arrive first and wait: the last 10 cm take the last part of the turn
+    near = [t for t, p, _ in trace if np.hypot(*(p[:2] - path.poses[-1, :2])) < 0.1]
+    assert t_end - near[0] < 1.5
+    assert np.all(np.abs(np.diff(w)) <= LIM.alpha_max * 0.08 + 1e-9)
+
+
+def test_no_detour_for_a_mapped_table_beyond_the_end_of_a_curved_approach() -> None:
+    """The path curves in to a pose 0.2 m before a table's edge (as to a staging pose): the table
+    is where the path ends, not in its way, so the base follows without detours and arrives."""
+    rng = np.random.default_rng(4)
+    world = _world([(-2.8, 0.3, 0.8, 1.2)])  # table top edge at x = -2.4
+    goal = [-2.4 + 0.2 + 0.5 * FP.length, 0.3, np.pi]
+    path = _path([0.0, -0.55, -2.0], goal, world)
+    trace, clear = _simulate(path, lambda t: world, 20.0, rng, dt=0.08)
+    modes = [c.mode for _, _, c in trace]
+    assert modes[-1] is CommandMode.ARRIVED and clear > 0.03
+    assert CommandMode.AVOID not in modes
+    assert trace[-1][0] < 2.0 * (path.length / LIM.v_max + LIM.v_max / LIM.a_max)

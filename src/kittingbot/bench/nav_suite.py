@@ -7,14 +7,22 @@ gets its start pose with an error (σ 3 cm, 1°) as an initial estimate, the map
 (walls and table legs as the scanners see them, table tops as keep-out) and drives with noisy
 scans and drifting odometry only; the arm is tucked inside the footprint (A1 at 170°).
 
+The workers see the robot and give way to it as people do (``kittingbot.sim.workers.Reaction``:
+they slow down and stop short of the base in their way, after a reaction time); the robot knows
+nothing of that and sees them only in its scans. How much they had to give way is reported.
+
 Metrics, against the twin's ground truth: success (the navigator reports arrival within
 :data:`TIME_LIMIT_S`, final error ≤ 20 mm and ≤ 1°, no contact), ``collisions`` (runs with any
 contact between the robot and anything else, checked every control period; split into contacts
-with static things and with workers the base was moving towards), the final position and yaw
+with static things, contacts while the base was moving (the robot's fault whoever walked into
+whom) and with workers the base was moving towards), the final position and yaw
 errors of the runs that arrived, the localization error (median over runs of each run's median
 over its control periods), the time ratio (travel time, including the charged planning time, over
 max(shortest collision-free path length / top speed, turn / top yaw rate); the ratios to the
-acceleration-limited time and to the translation alone are reported too), the global planning
+acceleration-limited time and to the translation alone are reported too, and the bound: the
+acceleration-limited time over the full-speed time, the best ratio any controller reaches within
+the base's limits; the docking time), the runs in which a worker lost more than
+:data:`GAVE_WAY_S` s giving way to the robot, the global planning
 time of the first plan and the navigator's compute time per control period (12.5 Hz, the laser
 rate).
 """
@@ -70,6 +78,7 @@ LIMITS = MotionLimits(
     alpha_max=BASE_LIMITS.max_yaw_accel,
 )
 LAYOUTS = ("showcase", "compact", "showcase_moved", "compact_moved")
+GAVE_WAY_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -80,6 +89,7 @@ class Episode:
     robot touched; at the first contact, ``contact_while_moving``: the base moved (> 1 cm/s), and
     ``contact_robot_approaching``: it moved towards the touched body (> 5 cm/s along the line
     between their centres; False when a person walked into a base standing or moving away).
+    worker_lost_s: the most time a worker lost giving way to the robot (s at their speed).
     """
 
     layout: str
@@ -102,6 +112,7 @@ class Episode:
     wall_s: float = 0.0
     docking_s: float = 0.0
     turn_rad: float = 0.0
+    worker_lost_s: float = 0.0
 
     @property
     def success(self) -> bool:
@@ -294,6 +305,14 @@ def run_episode(
             to = sim.body_pose(hit[0].other_body)[:2, 3] - pose[:2]
             approaching = bool(v_world @ to / max(float(np.hypot(*to)), 1e-9) > 0.05)
     travel = sim.time - t0
+    lost = max(
+        (
+            float(sim.workers.lag(i)) / p.speed
+            for i, p in enumerate(sim.workers.plans)
+            if p.speed > 0
+        ),
+        default=0.0,
+    )
     sim.base.set_command(np.zeros(3))
     sim.step(0.3)
     truth = sim.true_base_pose()
@@ -320,6 +339,7 @@ def run_episode(
         wall_s=time.perf_counter() - t_wall,
         docking_s=docking_s,
         turn_rad=abs(float(wrap_angle(goal.pose_world[2] - start[2]))),
+        worker_lost_s=lost,
     )
 
 
@@ -391,6 +411,7 @@ def run(n: int | None, seed: int, console: Console) -> SuiteResult:
         "success_rate": sum(e.success for e in eps) / max(len(eps), 1),
         "collisions": sum(bool(e.contacts) for e in eps),
         "collisions_static": sum(any(not b.startswith("worker_") for b in e.contacts) for e in eps),
+        "collisions_while_moving": sum(bool(e.contacts) and e.contact_while_moving for e in eps),
         "collisions_worker_robot_approaching": sum(
             any(b.startswith("worker_") for b in e.contacts) and e.contact_robot_approaching
             for e in eps
@@ -405,6 +426,12 @@ def run(n: int | None, seed: int, console: Console) -> SuiteResult:
         "time_ratio_translation_only_median": summary(
             [e.travel_s / (e.shortest_m / LIMITS.v_max) for e in ok if np.isfinite(e.shortest_m)]
         )["median"],
+        "time_ratio_bound_median": summary(
+            [optimal_s(e, accel=True) / optimal_s(e) for e in ok if np.isfinite(e.shortest_m)]
+        )["median"],
+        "docking_s_median": summary([e.docking_s for e in ok])["median"],
+        "runs_worker_gave_way": int(sum(e.worker_lost_s > GAVE_WAY_S for e in eps)),
+        "worker_lost_s_max": float(max((e.worker_lost_s for e in eps), default=0.0)),
         "plan_ms_median": summary([e.plan_ms for e in eps])["median"],
         "plan_ms_p95": summary([e.plan_ms for e in eps])["p95"],
         "nav_step_ms_median": summary(steps)["median"],
@@ -437,6 +464,7 @@ def run(n: int | None, seed: int, console: Console) -> SuiteResult:
                 "contact_while_moving": e.contact_while_moving,
                 "contact_robot_approaching": e.contact_robot_approaching,
                 "wall_s": round(e.wall_s, 1),
+                "worker_lost_s": round(float(e.worker_lost_s), 2),
             }
             for e in eps
         ],

@@ -233,9 +233,9 @@ class DockingParams:
     gap kept from scan points by the unpadded footprint, reaction time, and the largest
     correction of the prior that the segment match may make."""
 
-    v_max: float = 0.25
+    v_max: float = 0.35
     w_max: float = 0.4
-    k_xy: float = 3.0
+    k_xy: float = 6.0
     k_yaw: float = 3.0
     tol_xy: float = 0.003
     tol_yaw: float = float(np.deg2rad(0.15))
@@ -322,8 +322,8 @@ class DockingController:
         box = (hx + p.safety_margin, hy + p.safety_margin)
         if d < p.tol_xy and abs(e_yaw) < p.tol_yaw:
             return DockingStep(BaseCommand(np.zeros(3), CommandMode.ARRIVED, stamp), est)
-        a_dec = 0.8 * lim.a_max
-        v = min(p.v_max, p.k_xy * d, np.sqrt(2.0 * a_dec * d))
+        # braking profile of the discrete loop: this command holds for dt before the next one
+        v = min(p.v_max, p.k_xy * d, stopping_speed(d, 0.8 * lim.a_max, dt))
         mode = CommandMode.SLOW
         u = e / d if d > 1e-12 else np.zeros(2)
         if v > 0:

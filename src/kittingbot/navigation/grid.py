@@ -55,6 +55,23 @@ def _walk_len(x0: float, y0: float, x1: float, y1: float) -> int:
 
 
 @nb.njit(cache=True)
+def _dda_start(
+    x: float, y: float, dx: float, dy: float
+) -> tuple[int, int, int, int, float, float, float, float]:
+    """Grid traversal (Amanatides–Woo) of the ray from (x, y) along (dx, dy), cell units: the
+    start cell, the steps, the ray parameter per cell along x and y and to the first x and y
+    cell borders."""
+    ix, iy = int(np.floor(x)), int(np.floor(y))
+    stepx = 1 if dx > 0 else -1
+    stepy = 1 if dy > 0 else -1
+    tdx = abs(1.0 / dx) if dx != 0.0 else np.inf
+    tdy = abs(1.0 / dy) if dy != 0.0 else np.inf
+    tmx = ((ix + 1 - x) if dx > 0 else (x - ix)) * tdx if dx != 0.0 else np.inf
+    tmy = ((iy + 1 - y) if dy > 0 else (y - iy)) * tdy if dy != 0.0 else np.inf
+    return ix, iy, stepx, stepy, tdx, tdy, tmx, tmy
+
+
+@nb.njit(cache=True)
 def _integrate_beams(
     logodds: F64,
     touched: NDArray[np.bool_],
@@ -71,17 +88,9 @@ def _integrate_beams(
     """Update ``logodds`` (h, w) in place. Coordinates in cell units (x = column, y = row)."""
     h, w = logodds.shape
     for k in range(ex.shape[0]):
-        x, y = sx, sy
-        dx, dy = ex[k] - sx, ey[k] - sy
-        ix, iy = int(np.floor(x)), int(np.floor(y))
+        ix, iy, stepx, stepy, tdx, tdy, tmx, tmy = _dda_start(sx, sy, ex[k] - sx, ey[k] - sy)
         jx, jy = int(np.floor(ex[k])), int(np.floor(ey[k]))
-        stepx = 1 if dx > 0 else -1
-        stepy = 1 if dy > 0 else -1
-        tdx = abs(1.0 / dx) if dx != 0.0 else np.inf
-        tdy = abs(1.0 / dy) if dy != 0.0 else np.inf
-        tmx = ((ix + 1 - x) if dx > 0 else (x - ix)) * tdx if dx != 0.0 else np.inf
-        tmy = ((iy + 1 - y) if dy > 0 else (y - iy)) * tdy if dy != 0.0 else np.inf
-        n = _walk_len(x, y, ex[k], ey[k])
+        n = _walk_len(sx, sy, ex[k], ey[k])
         for _ in range(n):
             if 0 <= ix < w and 0 <= iy < h:
                 v = logodds[iy, ix] + l_free
@@ -176,16 +185,10 @@ def _raycast(occ: NDArray[np.bool_], sx: float, sy: float, angles: F64, max_cell
     """Distance in cells from (sx, sy) (cell units) to the first occupied cell along each angle."""
     h, w = occ.shape
     out = np.full(angles.shape[0], np.nan)
-    ix0, iy0 = int(np.floor(sx)), int(np.floor(sy))
     for k in range(angles.shape[0]):
-        dx, dy = np.cos(angles[k]), np.sin(angles[k])
-        ix, iy = ix0, iy0
-        stepx = 1 if dx > 0 else -1
-        stepy = 1 if dy > 0 else -1
-        tdx = abs(1.0 / dx) if dx != 0.0 else np.inf
-        tdy = abs(1.0 / dy) if dy != 0.0 else np.inf
-        tmx = ((ix + 1 - sx) if dx > 0 else (sx - ix)) * tdx if dx != 0.0 else np.inf
-        tmy = ((iy + 1 - sy) if dy > 0 else (sy - iy)) * tdy if dy != 0.0 else np.inf
+        ix, iy, stepx, stepy, tdx, tdy, tmx, tmy = _dda_start(
+            sx, sy, np.cos(angles[k]), np.sin(angles[k])
+        )
         t = 0.0
         while t <= max_cells:
             if not (0 <= ix < w and 0 <= iy < h):

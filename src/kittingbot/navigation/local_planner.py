@@ -2,13 +2,17 @@
 never touch what the laser scanners see.
 
 Every cycle: project the pose on the path, aim at a carrot ``lookahead`` m further, set the speed
-from the deceleration profile to the goal, and cap it by the stopping distance along the motion
-direction: the padded footprint (plus ``safety_margin``) swept along that direction must stop,
-after ``latency`` s at the current speed and braking at ``a_max``, before any scan point. When the
-way ahead is blocked within ``horizon`` s, directions up to ±90° around it are scored by the
-progress of moving along them for half the horizon (or until they must stop) and then straight on;
-the side of a detour is kept for ``commit_time`` s while it helps. If none moves on,
-the base stops and yields, and after ``patience`` s reports BLOCKED so that the caller replans.
+from the deceleration profile of the discrete loop to the goal and so that the drive does not
+arrive before the turn, turn towards the path's yaw ``yaw_lead`` m ahead (a turn longer than the
+drive starts at once) within the braking profile of the rotation still to go, and cap the speed
+by the stopping distance along the motion direction: the padded footprint (plus
+``safety_margin``) swept along that direction must stop, after ``latency`` s at the current
+speed and braking at ``a_max``, before any scan point. When the path ahead (within ``horizon``
+s) or the way to the carrot is blocked by what the scanners see, directions up to ±90° around it
+are scored by the progress of moving along them for half the horizon (or until they must stop)
+and then straight on; the side of a detour is kept for ``commit_time`` s while it helps. If none
+moves on, the base stops and yields, and after ``patience`` s reports BLOCKED so that the caller
+replans.
 """
 
 from __future__ import annotations
@@ -40,14 +44,16 @@ class LocalPlannerParams:
     planned for the approach to the goal. patience: stopped time before BLOCKED. max_deviation:
     how far avoidance may leave the path. avoid_angles: candidate direction offsets. horizon:
     look-ahead time for avoidance scoring. min_speed: an obstacle-capped speed below this stops
-    the base instead of creeping. commit_time: how long the side of a detour is kept.
+    the base instead of creeping. commit_time: how long the side of a detour is kept. yaw_lead:
+    how far ahead along the path the yaw is taken from; the speed is reduced only while the yaw
+    lags behind the path's yaw here by more than ``yaw_slowdown`` (falling to 0 at 3× that).
     """
 
     lookahead: float = 0.4
     goal_tolerance_xy: float = 0.01
     goal_tolerance_yaw: float = float(np.deg2rad(0.5))
     k_xy: float = 3.0
-    k_yaw: float = 2.0
+    k_yaw: float = 4.0
     safety_margin: float = 0.05
     latency: float = 0.1
     decel_fraction: float = 0.8
@@ -57,6 +63,8 @@ class LocalPlannerParams:
     horizon: float = 1.5
     min_speed: float = 0.02
     commit_time: float = 2.0
+    yaw_lead: float = 0.6
+    yaw_slowdown: float = float(np.deg2rad(15.0))
 
 
 def free_distance(
@@ -137,6 +145,7 @@ class LocalPlanner:
         self._stopped_at: F64 | None = None
         self._avoid_side = 0.0
         self._avoid_until = -np.inf
+        self._rot = np.zeros(0)
 
     def set_path(self, path: Path2D) -> None:
         """Follow ``path`` from its start (resampled every 2 cm)."""
@@ -144,6 +153,9 @@ class LocalPlanner:
         self._poses = dense
         seg = np.linalg.norm(np.diff(dense[:, :2], axis=0), axis=1)
         self._s = np.concatenate([[0.0], np.cumsum(seg)])
+        # signed rotation (rad) from each vertex to the end, along the path's own yaws
+        turns = np.asarray(wrap_angle(np.diff(dense[:, 2])), dtype=np.float64)
+        self._rot = np.concatenate([np.cumsum(turns[::-1])[::-1], [0.0]])
         self._idx = 0
         self._stopped_since = self._stopped_at = None
 
@@ -204,18 +216,31 @@ class LocalPlanner:
         carrot = goal[:2] if remaining <= p.lookahead else self._poses[j, :2]
         to_carrot = carrot - pose[:2]
         # yaw: the path's yaw a little ahead (in-place turns of the path are taken there)
-        k = min(int(np.searchsorted(self._s, self._s[i] + 0.1, side="right")), len(self._poses) - 1)
-        yaw_target = goal[2] if remaining <= p.lookahead else self._poses[k, 2]
-        e_yaw = float(wrap_angle(yaw_target - pose[2]))
+        last = len(self._poses) - 1
+        k = min(int(np.searchsorted(self._s, self._s[i] + 0.1, side="right")), last)
+        k_lead = min(int(np.searchsorted(self._s, self._s[i] + p.yaw_lead, side="right")), last)
+        near_end = remaining <= p.lookahead
+        # the yaw here on the path and the one it is led towards (the same near the end)
+        e_here = float(wrap_angle((goal[2] if near_end else self._poses[k, 2]) - pose[2]))
+        e_yaw = e_here if near_end else e_here + float(self._rot[k] - self._rot[k_lead])
+        # a yaw outside the range from the path's yaw here to the one ahead slows down
+        lag = min(abs(e_here), abs(e_yaw)) if e_here * e_yaw > 0.0 else 0.0
 
         a_dec = p.decel_fraction * lim.a_max
         v_des = min(
             lim.v_max,
-            np.sqrt(2.0 * a_dec * remaining),
-            p.k_xy * d_goal if remaining <= p.lookahead else lim.v_max,
+            stopping_speed(remaining, a_dec, dt),  # this command holds for dt
+            p.k_xy * d_goal if near_end else lim.v_max,
         )
+        # the rotation still to go along the path: reach the end when it is done, not before
+        rot_left = e_goal_yaw if near_end else e_here + float(self._rot[k])
+        if abs(rot_left) > p.goal_tolerance_yaw:
+            t_rot = abs(rot_left) / lim.w_max + 0.5 * lim.w_max / lim.alpha_max
+            v_des = min(v_des, max(remaining, 0.01) / t_rot)
         v_path = v_des
-        v_des *= max(0.0, 1.0 - abs(e_yaw) / np.deg2rad(45.0))  # turn first on sharp yaw errors
+        v_des *= float(  # turn first on sharp yaw lags
+            np.clip(1.0 - (lag - p.yaw_slowdown) / (2.0 * p.yaw_slowdown), 0.0, 1.0)
+        )
         n = float(np.hypot(*to_carrot))
         u_world = to_carrot / n if n > 1e-9 else np.zeros(2)
         R_base_world = _rot(-pose[2])
@@ -227,10 +252,15 @@ class LocalPlanner:
             v = self._allowed(pts, u, v_des, box)
             if v < 0.95 * v_des:
                 mode = CommandMode.SLOW
-            if d_ahead < min(lim.v_max * p.horizon, remaining):  # beyond the goal: no detour
+            # a detour when the path ahead (not beyond the goal) or the way to the carrot is blocked
+            ahead = min(lim.v_max * p.horizon, remaining)
+            if d_ahead < n or self._path_blocked(pose, pts, i, ahead):
                 u, v, mode = self._detour(pose, pts, u, v, v_des, d_ahead, box, stamp, mode)
         w = float(np.clip(p.k_yaw * e_yaw, -lim.w_max, lim.w_max))
-        w = float(np.sign(w) * min(abs(w), np.sqrt(2.0 * lim.alpha_max * abs(e_yaw))))
+        w = float(np.sign(w) * min(abs(w), stopping_speed(abs(e_yaw), lim.alpha_max, dt)))
+        # and within the braking profile of the whole rotation left to the goal's yaw
+        if w * rot_left > 0.0:
+            w = float(np.sign(w) * min(abs(w), stopping_speed(abs(rot_left), lim.alpha_max, dt)))
         if w != 0.0 and len(pts):
             # a turn must not sweep a corner into a point within the reaction and braking time
             t_turn = p.latency + abs(w) / lim.alpha_max
@@ -315,6 +345,22 @@ class LocalPlanner:
         if best_u is u:
             return u, v, mode
         return best_u, best_v, CommandMode.AVOID
+
+    def _path_blocked(self, pose: F64, pts: F64, i: int, length: float) -> bool:
+        """Whether a scan point (base frame) lies in the footprint (plus half the safety margin)
+        at the path's poses every 10 cm over ``length`` m from vertex ``i``."""
+        if len(pts) == 0 or length <= 0.0:
+            return False
+        idx = np.searchsorted(self._s, self._s[i] + np.arange(0.0, length, 0.1))
+        ahead = self._poses[np.minimum(idx, len(self._poses) - 1)]
+        pw = pts @ _rot(pose[2]).T + pose[:2]
+        hx, hy = self.footprint.half_extents
+        m = 0.5 * self.params.safety_margin
+        d = pw[None, :, :] - ahead[:, None, :2]  # (k, n, 2)
+        c, s = np.cos(ahead[:, 2])[:, None], np.sin(ahead[:, 2])[:, None]
+        qx = c * d[..., 0] + s * d[..., 1]
+        qy = -s * d[..., 0] + c * d[..., 1]
+        return bool(np.any((np.abs(qx) <= hx + m) & (np.abs(qy) <= hy + m)))
 
     def _allowed(self, pts: F64, u: F64, v_des: float, box: tuple[float, float]) -> float:
         """Speed along ``u`` capped by the stopping distance; below ``min_speed`` it stops."""

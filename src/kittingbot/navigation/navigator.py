@@ -63,9 +63,9 @@ class NavigatorParams:
     backoff (m): staging distance before a docking goal. planning_resolution (m): the costmap is
     the map downsampled to about this cell size (localization keeps the full resolution: a 1 cm
     map localizes to a few mm, a 2.5 cm one to about a centimetre). staging_tolerance_xy (m),
-    staging_tolerance_yaw (rad): when the docking takes over. max_replans per goal. The nested
-    parameters go to the costmap, global planner, local planner, localizer, docking and the
-    moving-obstacle tracker.
+    staging_tolerance_yaw (rad): when the docking takes over (near the staging pose, or past it on
+    the way into the goal). max_replans per goal. The nested parameters go to the costmap, global
+    planner, local planner, localizer, docking and the moving-obstacle tracker.
     """
 
     backoff: float = 0.15
@@ -248,8 +248,17 @@ class Navigator:
     def _at_target(self, pose: F64) -> bool:
         if not self._dock or self._target is None:
             return False
+        # near the staging pose, or already past it on the way into the goal
+        assert self.goal is not None
         p = self.params
-        d = float(np.hypot(*(pose[:2] - self._target[:2])))
+        seg = self.goal[:2] - self._target[:2]
+        n = float(np.hypot(*seg))
+        q = pose[:2] - self._target[:2]
+        along = float(q @ seg) / n if n > 1e-9 else 0.0
+        if n <= 1e-9 or along < 0.0:
+            d = float(np.hypot(*q))
+        else:
+            d = abs(float(q[0] * seg[1] - q[1] * seg[0])) / n if along <= n else float("inf")
         e = float(abs((pose[2] - self._target[2] + np.pi) % (2 * np.pi) - np.pi))
         return d < p.staging_tolerance_xy and e < p.staging_tolerance_yaw
 

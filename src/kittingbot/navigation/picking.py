@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from kittingbot.assets.robot import ARM_MOUNT_IN_BASE
 from kittingbot.config.schema import Scenario
 from kittingbot.core.errors import InputError
 from kittingbot.navigation.docking import pose_at_edge, segments_from_boxes, staging_pose
@@ -23,7 +24,7 @@ from kittingbot.navigation.scenario_map import table_boxes
 
 F64 = NDArray[np.float64]
 
-ARM_MOUNT_X_M = 0.28
+ARM_MOUNT_X_M = ARM_MOUNT_IN_BASE[0]
 """x of the arm's first axis in the base frame, m (``iiwa_link_0`` of the KMR iiwa MJCF)."""
 
 

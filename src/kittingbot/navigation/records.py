@@ -13,6 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from kittingbot.assets.robot import BASE_FOOTPRINT
+
 F64 = NDArray[np.float64]
 I8 = NDArray[np.int8]
 U8 = NDArray[np.uint8]
@@ -76,11 +78,11 @@ class Footprint:
     """Rectangular base footprint, centred on the base frame origin, x forward.
 
     length along x and width along y in m; ``padding`` in m is added on every side for checks.
-    Default: KMP 200 omniMove, 1.08 × 0.63 m (assumption from public brochures, see REFERENCE.md).
+    Default: the KMP 200 omniMove of the robot model, ``kittingbot.assets.robot.BASE_FOOTPRINT``.
     """
 
-    length: float = 1.08
-    width: float = 0.63
+    length: float = BASE_FOOTPRINT[0]
+    width: float = BASE_FOOTPRINT[1]
     padding: float = 0.02
 
     @property
