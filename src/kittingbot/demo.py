@@ -1,8 +1,11 @@
-"""The main job (``make demo``): the showcase scenario on the twin, reported.
+"""The main job (``make demo``): the kitting mission of a scenario (the showcase by default) on
+the twin.
 
-Until the kitting mission lands this runs the twin for a few seconds (the pan-tilt unit tilts
-toward the ES1 table while a worker walks by) and reports what every sensor sees; later issues
-replace it by the full kitting mission.
+The robot starts where the scenario puts it, knowing the layout (map, nominal container places,
+the kit to collect) and its own description; it senses everything else. Every FSM transition
+goes to the journal (``journal.sqlite``) with a picture of the scene (``steps/``); at the end
+the twin checks the kit against its ground truth (the verdict only, never the robot's
+decisions).
 """
 
 from __future__ import annotations
@@ -11,38 +14,83 @@ import time
 from pathlib import Path
 
 import cv2
-import numpy as np
 from rich.console import Console
+from rich.table import Table
 
 from kittingbot.config import Scenario
+from kittingbot.execution.interface import RobotInterface
+from kittingbot.mission import PickTask
+from kittingbot.mission.fsm import MissionState, State
+from kittingbot.mission.runner import Skill, StepResult
 from kittingbot.sim.simulation import Simulation
-from kittingbot.sim.snapshot import SnapshotReport, hero_image, snapshot
-from kittingbot.sim.world import build_world
+from kittingbot.sim.snapshot import hero_image
+from kittingbot.twin_mission import MissionOutcome, TwinMission, Wrapper
 
-DEMO_SECONDS = 4.0
+
+def _save(sim: Simulation, path: Path) -> None:
+    cv2.imwrite(str(path), cv2.cvtColor(hero_image(sim), cv2.COLOR_RGB2BGR))
+
+
+def _recorder(sim: Simulation, steps: Path, console: Console) -> Wrapper:
+    """A skill wrapper that prints each step's outcome and saves a picture after it."""
+
+    def wrap(state: State, skill: Skill) -> Skill:
+        def run(robot: RobotInterface, task: PickTask | None, ms: MissionState) -> StepResult:
+            t0, w0 = robot.now(), time.perf_counter()
+            res = skill(robot, task, ms)
+            _save(sim, steps / f"{len(list(steps.glob('*.png'))):03d}_{state.value}.png")
+            what = f"task {ms.task + 1} ({task.part_kind})" if task is not None else "kit"
+            colour = "green" if res.outcome.value == "ok" else "yellow"
+            console.print(
+                f"  {robot.now():7.1f} s  {state.value:17s} {what:14s} "
+                f"[{colour}]{res.outcome.value}[/{colour}]  ({robot.now() - t0:5.1f} s robot, "
+                f"{time.perf_counter() - w0:5.1f} s wall)  {res.reason}"
+            )
+            return res
+
+        return run
+
+    return wrap
+
+
+def _table(out: MissionOutcome) -> Table:
+    table = Table(title="the kit")
+    for col in ("compartment", "wanted", "the robot says", "the twin's ground truth"):
+        table.add_column(col)
+    said = {r.index: r.result for r in out.report.tasks}
+    for i, t in enumerate(out.plan.tasks):
+        truth = ", ".join(out.contents.get(t.kit_slot, ())) or "empty"
+        table.add_row(str(t.kit_slot), t.part_kind, said.get(i, "not reached"), truth)
+    return table
 
 
 def run_demo(sc: Scenario, seed: int | None, out_dir: Path, console: Console) -> int:
-    """Run the demo and write its files to ``out_dir``; returns the exit code."""
+    """Run the kitting mission of ``sc`` and write its files to ``out_dir``; exit code 0 when
+    the mission is done and every part the robot reports as kitted is in its compartment."""
     console.print(
         f"[bold]kittingbot[/bold] demo — scenario [bold]{sc.name}[/bold]: {sc.description}"
     )
-    t0 = time.perf_counter()
-    world = build_world(sc, seed)
-    build_s = time.perf_counter() - t0
-    sim = Simulation(world, seed=world.seed)
-    sim.ptu.set_target(np.array([0.0, np.deg2rad(25.0)]))
-    t1 = time.perf_counter()
-    sim.step(DEMO_SECONDS)
-    wall = time.perf_counter() - t1
+    steps = out_dir / "steps"
+    steps.mkdir(parents=True, exist_ok=True)
+    for old in steps.glob("*.png"):
+        old.unlink()
+    tm = TwinMission(sc, seed)
+    console.print(f"world built and planners warmed up in {tm.setup_wall_s:.1f} s")
     console.print(
-        f"world built in {build_s:.2f} s; {DEMO_SECONDS:.0f} s simulated in "
-        f"{wall:.2f} s (real-time factor {DEMO_SECONDS / wall:.1f})"
+        "kit: " + ", ".join(f"{t.part_kind} from {t.container} → compartment {t.kit_slot}"
+                            for t in tm.plan.tasks)
+    )  # fmt: skip
+    journal = out_dir / "journal.sqlite"
+    journal.unlink(missing_ok=True)
+    out = tm.run(_recorder(tm.sim, steps, console), journal)
+    _save(tm.sim, out_dir / "overview.png")
+    tm.close()
+    console.print(_table(out))
+    rep = out.report
+    handed = sum(t.result == "handed_to_worker" for t in rep.tasks)
+    console.print(
+        f"mission {rep.state.value}: {rep.kitted} of {len(out.plan.tasks)} parts kitted by the "
+        f"robot, {handed} left to a worker; {rep.duration_s:.0f} s robot time in "
+        f"{out.mission_wall_s:.0f} s wall. Files: {journal}, {steps}/, {out_dir}/overview.png"
     )
-    report = SnapshotReport(out_dir, sc.name, world.seed, sim.time, build_s)
-    snapshot(sim, out_dir, report)
-    cv2.imwrite(str(out_dir / "overview.png"), cv2.cvtColor(hero_image(sim), cv2.COLOR_RGB2BGR))
-    report.files.append(out_dir / "overview.png")
-    report.print(console)
-    sim.close()
-    return 0
+    return 0 if rep.state is State.DONE and out.claims_confirmed else 1

@@ -151,3 +151,25 @@ def test_worker_turning_back_at_the_end_of_the_path_does_not_walk_into_the_base(
             sim.step(0.05)
             touched |= bool(sim.robot_contacts())
         assert touched is touches
+
+
+def test_worker_who_leaves_after_the_reach_walks_back_and_stays(showcase_world) -> None:
+    plan = next(p for p in showcase_world.workers if p.reach is not None)
+    assert plan.reach is not None and plan.reach.then_leave
+    sim = Simulation(showcase_world, seed=0, noise=False)
+    try:
+        workers = Workers(sim.model, [plan])
+        length = float(np.sum(np.linalg.norm(np.diff(plan.waypoints, axis=0), axis=1)))
+        end = plan.reach.start_s + plan.reach.duration_s
+        at_box = np.array(workers.pose(plan, plan.reach.start_s - 0.1)[0])
+        np.testing.assert_allclose(at_box, plan.waypoints[-1], atol=1e-9)
+        np.testing.assert_allclose(workers.pose(plan, end)[0], plan.waypoints[-1], atol=1e-9)
+        # halfway back after half the path's walking time, then at the start for good
+        half = np.array(workers.pose(plan, end + 0.5 * length / plan.speed)[0])
+        np.testing.assert_allclose(half, plan.waypoints.mean(axis=0), atol=1e-6)
+        for dt in (length / plan.speed + 0.1, 100.0):
+            np.testing.assert_allclose(
+                workers.pose(plan, end + dt)[0], plan.waypoints[0], atol=1e-9
+            )
+    finally:
+        sim.close()

@@ -253,3 +253,14 @@ SUPPORT_INSERT = SlotInsert(slot_count=4, pitch=0.080, slot_width=0.014, height=
 """Insert for Engine Supports in an RL-KLT 4147: 4 slots 14 mm wide (plate 7 mm) at 80 mm pitch
 (wider than the 55 mm ES2 flange plus the plate), 45 mm tall (below the lowest rib or boss,
 55 mm)."""
+
+
+def slotted_insert(slots: int, pitch: float) -> SlotInsert:
+    """A scenario's insert: ``slots`` slots at ``pitch`` m, with the slot width and block height
+    of :data:`SUPPORT_INSERT`."""
+    return SlotInsert(
+        slot_count=slots,
+        pitch=pitch,
+        slot_width=SUPPORT_INSERT.slot_width,
+        height=SUPPORT_INSERT.height,
+    )

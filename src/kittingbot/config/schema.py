@@ -476,6 +476,9 @@ class Reach(_Model):
     """Simulated time at which the reach starts, s (the person must have arrived)."""
     duration_s: Annotated[float, Strict(), Field(gt=0.0, le=600.0)]
     """How long the hand stays in the container, s."""
+    then_leave: Annotated[bool, Strict()] = False
+    """After the reach, walk the path back to its first waypoint and stay there (default: stay
+    at the container)."""
 
 
 class Worker(_Model):

@@ -361,6 +361,26 @@ def _find_site(m: _Mjcf, b: _Body, name: str) -> tuple[_Body, F64] | None:
     return None
 
 
+def site_pose(path: str | Path, body: str, site: str) -> F64:
+    """Pose (4, 4) of ``site`` in ``body``'s frame, read from an MJCF file; the site must be on
+    ``body`` or a body rigidly attached below it (no joint in between)."""
+    m = _Mjcf(Path(path))
+    root_b = _find(_parse_bodies(m), body)
+    if root_b is None:
+        raise InputError(f"{path}: no body named {body!r}")
+    found = _find_site(m, root_b, site)
+    if found is None:
+        raise InputError(f"{path}: no site named {site!r} below body {body!r}")
+    b, T = found
+    while b is not root_b:
+        if b.joints:
+            raise InputError(f"{path}: site {site!r} moves with joints below body {body!r}")
+        assert b.parent is not None
+        T = b.T_parent_body @ T
+        b = b.parent
+    return T
+
+
 def _inertial(m: _Mjcf, b: _Body) -> tuple[float, F64, F64]:
     """Mass, COM (3,) and inertia (3, 3) about the COM, in the body frame."""
     el = b.el.find("inertial")

@@ -76,12 +76,14 @@ class Reach:
     to ``target_world`` (3,) m, then both return.
 
     Starts at ``start_s`` (s, sim time) and lasts ``duration_s``; the walk pauses meanwhile.
+    With ``then_leave`` the worker then walks the path back to its first waypoint and stays.
     """
 
     target_world: F64
     stand_xy: F64
     start_s: float
     duration_s: float
+    then_leave: bool = False
 
 
 @dataclass(frozen=True)
@@ -285,6 +287,22 @@ class Workers:
             )
         return walk_t
 
+    @classmethod
+    def _arc(cls, plan: WorkerPlan, t: float, lag: float) -> tuple[float, bool]:
+        """Arc length (m) along the path at time ``t``, ``lag`` m behind the blind walk, and
+        whether it is read back and forth. A worker who leaves after the reach walks the path
+        there and back once: from the end of the reach on, the arc runs from the path's length
+        (where they waited) to twice it."""
+        s = plan.speed * cls._walk_time(plan, t) - lag
+        r = plan.reach
+        if r is None or not r.then_leave:
+            return s, plan.loop
+        total = float(np.sum(np.linalg.norm(np.diff(plan.waypoints, axis=0), axis=1)))
+        if t < r.start_s + r.duration_s:
+            return min(s, total), True
+        waited = max(plan.speed * (r.start_s - plan.start_delay_s) - total, 0.0)
+        return min(s - waited, 2.0 * total), True
+
     @staticmethod
     def _walking(plan: WorkerPlan, t: float) -> bool:
         r = plan.reach
@@ -306,8 +324,7 @@ class Workers:
             phase = (t - r.start_s) / r.duration_s
             if phase < 1.0:
                 frac = min(max(min(phase, 1.0 - phase) / 0.3, 0.0), 1.0)
-        s = plan.speed * self._walk_time(plan, t) - lag
-        (x, y), heading = _along(plan.waypoints, s, plan.loop)
+        (x, y), heading = _along(plan.waypoints, *self._arc(plan, t, lag))
         if frac > 0.0 and r is not None:
             x += frac * (float(r.stand_xy[0]) - x)
             y += frac * (float(r.stand_xy[1]) - y)
@@ -362,8 +379,9 @@ class Workers:
                     rect[2],
                 )
                 # where they walk next too: at the end of the path they turn and look back
-                s_next = plan.speed * (self._walk_time(plan, t) + rx.anticipation_s) - lag
-                heading_next = _along(plan.waypoints, s_next, plan.loop)[1]
+                heading_next = _along(plan.waypoints, *self._arc(plan, t + rx.anticipation_s, lag))[
+                    1
+                ]
                 gap = min(
                     walk_gap((x, y), h, rx.corridor_half_width, r, self._half)
                     for r in (rect, ahead)

@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from kittingbot.assets.containers import SUPPORT_INSERT, SlotInsert, klt
+from kittingbot.assets.containers import klt, slotted_insert
 from kittingbot.assets.robot import (
     ARM_JOINTS,
     BASE_BODY,
@@ -204,8 +204,9 @@ def _worker_plans(scenario: Scenario, T_boxes: dict[str, F64]) -> tuple[WorkerPl
             r = w.reach
             plan = replace(
                 plan,
-                reach=_reach(
-                    scenario, plan, r.container, T_boxes[r.container], r.at_s, r.duration_s
+                reach=replace(
+                    _reach(scenario, plan, r.container, T_boxes[r.container], r.at_s, r.duration_s),
+                    then_leave=r.then_leave,
                 ),
             )
         plans.append(plan)
@@ -247,12 +248,7 @@ def build_spec(scenario: Scenario, seed: int) -> tuple[mujoco.MjSpec, dict[str, 
         model = klt(c.model)
         insert = None
         if c.insert is not None:
-            insert = SlotInsert(
-                slot_count=c.insert.slots,
-                pitch=c.insert.pitch_m,
-                slot_width=SUPPORT_INSERT.slot_width,
-                height=SUPPORT_INSERT.height,
-            )
+            insert = slotted_insert(c.insert.slots, c.insert.pitch_m)
         handle = simparts.add_container(spec.worldbody, c.name, model, T_world_box, insert)
         T_boxes[c.name] = T_world_box
         placed["handles"][c.name] = handle  # type: ignore[index]

@@ -6,7 +6,7 @@ name: showcase
 description: >-
   The paper's Fig. 6 supermarket: ES1 on table 1 (x = -4.3 m), ES2 and the pipe on table 2
   (x = +4.3 m), the robot in the middle, one person walking the room and one reaching into the
-  ES1 container.
+  ES1 container, then leaves.
 seed: 0
 
 room:
@@ -71,13 +71,13 @@ workers:
     speed_mps: 1.0
     loop: true
     start_delay_s: 0.0
-  # Comes to table 1 from the +y side and reaches into the ES1 container next to the robot.
+  # Comes to table 1 from the +y side, reaches into the ES1 container next to the robot, leaves.
   - name: picker
     path_m: [[-1.0, 2.0], [-3.6, 0.75]]
     speed_mps: 0.8
     loop: false
     start_delay_s: 20.0
-    reach: {container: es1_box, at_s: 30.0, duration_s: 8.0}
+    reach: {container: es1_box, at_s: 30.0, duration_s: 8.0, then_leave: true}
 
 sensors:
   noise: true

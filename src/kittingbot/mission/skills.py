@@ -1,0 +1,620 @@
+"""The mission's skills: each FSM state carried out with perception, planning, navigation and the
+monitored arm executor, on any :class:`~kittingbot.execution.RobotInterface` — sensor data only.
+
+Per task (one part into one kit compartment):
+
+- NAVIGATE: tuck the arm over the base (planned and monitored), localize at rest, drive to the
+  container's picking pose and dock at the table (laser localization against the map).
+- LOCATE_CONTAINER: point the PTSS at the container's nominal place (the scenario's layout),
+  detect it (edges → lines → tuples → ICP) and keep the detection closest to that place; the
+  PTSS frame becomes the arm planner's known scene.
+- OBSERVE_CONTENT: move the wrist camera to the observation pose above the box, segment the
+  content and rank the grasps (the wrist frame joins the known scene).
+- PICK: open, move to the pre-grasp (planned), descend straight, close, lift straight; the n-th
+  attempt of a task takes the n-th ranked grasp.
+- VERIFY_GRASP: the fingers stopped on something (opening above a minimum).
+- RECOGNIZE: the PTSS looks at the gripper, the CNN names the variant; a support must be the
+  task's variant, any other part must come out "unknown". A wrong or unrecognizable part is put
+  back (RETURN_PART) and its place is skipped by later grasps.
+- PLACE: carry the part upright above the task's kit compartment (payload, attached sphere,
+  tool-axis constraint), lower it, release, retreat.
+- DELIVER: tuck and drive back to the start pose (the line side where the kit is delivered).
+
+Compute time (planning, perception, navigation) is charged to the robot clock: the robot waits
+while it thinks.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from kittingbot.assets.containers import klt, slotted_insert
+from kittingbot.assets.robot import (
+    BASE_LIMITS,
+    PTSS_CAMERA,
+    WRIST_CAMERA,
+)
+from kittingbot.config.schema import Scenario
+from kittingbot.core.transforms import invert, se2_to_T
+from kittingbot.execution.arm_executor import (
+    ROBOT_PADDING_M,
+    depth_points,
+    execute_arm_motion,
+    look_at,
+)
+from kittingbot.execution.interface import RobotInterface
+from kittingbot.mission.fsm import MissionState, Outcome, State
+from kittingbot.mission.plan import PickTask
+from kittingbot.mission.runner import Skill, StepResult, charge_compute
+from kittingbot.navigation import (
+    LocalPlannerParams,
+    MotionLimits,
+    Navigator,
+    NavigatorParams,
+    NavState,
+    ScenarioMap,
+    build_scenario_map,
+    picking_pose,
+)
+from kittingbot.perception.containers import DetectorParams, detect_containers
+from kittingbot.perception.grasps import Grasp, plan_grasps
+from kittingbot.perception.observation import observation_pose
+from kittingbot.perception.segmentation import PartKind, segment_content
+from kittingbot.perception.variants.infer import UNKNOWN, VariantRecognizer, shipped_recognizer
+from kittingbot.planning import (
+    DistanceField,
+    EndEffectorConstraint,
+    JointGoal,
+    Payload,
+    PoseGoal,
+    build_problem,
+    fk_tip,
+    remove_robot_points,
+    solve,
+    time_parametrize,
+    warm_up,
+)
+from kittingbot.planning.kinematics import track_poses
+from kittingbot.planning.monitor import warm_up_monitor
+from kittingbot.planning.robots import kit_slots_in_base, kmr_iiwa_arm
+from kittingbot.planning.safety import SSMParams, cluster_points
+
+F64 = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SkillParams:
+    """How the skills act (SI units, angles in rad unless the name says deg).
+
+    ``tuck_arm_deg``: arm configuration while driving (over the base, inside the footprint).
+    ``nav_time_limit_s``: robot time one drive may take. ``detect_max_offset_m``: a detection
+    farther than this from the container's nominal place is another box. ``grip_force`` N;
+    ``close_s`` / ``open_s``: robot time for the fingers. ``min_held_width``: an opening below
+    this after closing means the fingers met nothing. ``linear_speed_scale``: fraction of the
+    joint limits for the straight approach, lift and place moves. ``place_clearance``: the held
+    part's lowest point above the kit floor at release. ``retreat``: straight up after release.
+    ``payload_kg``, ``held_sphere_tip`` (1, 4) and ``upright_max_angle`` model the held part for
+    planning. ``field_*``: the arm planner's distance field around the base.
+    ``skip_radius``: grasps this close to a part that was put back are not tried again.
+    ``looks``: PTSS frames the recognizer may try; ``show_tcp_base`` (m, base frame): where
+    the part is shown to the PTSS.
+    """
+
+    tuck_arm_deg: tuple[float, ...] = (165.0, 0.0, 0.0, -90.0, 0.0, 90.0, 0.0)
+    nav_time_limit_s: float = 120.0
+    detect_max_offset_m: float = 0.15
+    grip_force: float = 40.0
+    close_s: float = 0.8
+    open_s: float = 0.5
+    min_held_width: float = 0.004
+    linear_speed_scale: float = 0.25
+    place_clearance: float = 0.02
+    retreat: float = 0.12
+    payload_kg: float = 0.6
+    held_sphere_tip: tuple[float, float, float, float] = (0.0, 0.0, 0.03, 0.05)
+    upright_max_angle: float = float(np.radians(30.0))
+    field_resolution: float = 0.04
+    field_half_extent: float = 3.0
+    field_height: float = 2.2
+    skip_radius: float = 0.04
+    looks: int = 2
+    show_tcp_base: tuple[float, float, float] = (0.55, 0.30, 1.20)
+
+
+@dataclass
+class TaskMemory:
+    """What the skills learned about the current task (reset when the task changes)."""
+
+    task: int = -1
+    T_world_box: F64 | None = None
+    grasps: tuple[Grasp, ...] = ()
+    hangs: tuple[float, ...] = ()
+    grasp: Grasp | None = None
+    hang: float = 0.05
+    rejected: list[F64] = field(default_factory=list)
+
+
+LAYOUT_SPACING_M = 0.02
+"""m: spacing of the points sampled on the known layout's surfaces."""
+
+
+def _grid(lo: F64, hi: F64, step: float) -> F64:
+    """Points (k, 2) on a regular grid over the rectangle [lo, hi] (2,)."""
+    u = np.arange(lo[0], hi[0] + 1e-9, step)
+    v = np.arange(lo[1], hi[1] + 1e-9, step)
+    U, V = np.meshgrid(u, v)
+    return np.c_[U.ravel(), V.ravel()]
+
+
+def layout_points(scenario: Scenario, smap: ScenarioMap, step: float = LAYOUT_SPACING_M) -> F64:
+    """Points (k, 3) m, world, on the surfaces the robot knows from the layout: the room's inner
+    wall faces up to the wall height, the table tops and the table legs (columns up to the
+    tops). Containers, parts and people are not in it: they are sensed."""
+    h_wall = scenario.room.wall_height_m
+    pts = []
+    for a, b in smap.wall_segments:
+        n = max(int(np.linalg.norm(b - a) / step), 1)
+        xy = a + np.linspace(0.0, 1.0, n + 1)[:, None] * (b - a)
+        for z in np.arange(0.0, h_wall + 1e-9, step):
+            pts.append(np.c_[xy, np.full(len(xy), z)])
+    for t, c, size, yaw in zip(
+        scenario.tables, smap.table_centers, smap.table_sizes, smap.table_yaws, strict=True
+    ):
+        uv = _grid(-size / 2, size / 2, step)
+        R = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
+        pts.append(np.c_[uv @ R.T + c, np.full(len(uv), t.size_m[2])])
+    h_tables = max((t.size_m[2] for t in scenario.tables), default=0.0)
+    for x, y, r in smap.leg_circles:
+        ang = np.linspace(0.0, 2 * np.pi, max(int(2 * np.pi * r / step), 6), endpoint=False)
+        ring = np.c_[x + r * np.cos(ang), y + r * np.sin(ang)]
+        for z in np.arange(0.0, h_tables + 1e-9, step):
+            pts.append(np.c_[ring, np.full(len(ring), z)])
+    return np.concatenate(pts) if pts else np.zeros((0, 3))
+
+
+def _down_axis_constraint(max_angle: float) -> EndEffectorConstraint:
+    return EndEffectorConstraint(
+        axis_tip=np.array([0.0, 0.0, 1.0]),
+        axis_world=np.array([0.0, 0.0, -1.0]),
+        max_angle=max_angle,
+    )
+
+
+class KittingSkills:
+    """The skills of one mission on ``robot`` in ``scenario``'s supermarket.
+
+    The robot knows the scenario's layout (map of walls, tables and nominal container places,
+    its start pose) and its own description; everything else it senses. ``rng`` seeds IK,
+    planning and detection. ``robot`` frames are posed by :meth:`pose_estimate` if the robot
+    takes an estimator (``SimRobot.base_pose_estimate``); the caller wires that up.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        robot: RobotInterface,
+        rng: np.random.Generator,
+        params: SkillParams | None = None,
+        recognizer: VariantRecognizer | None = None,
+    ) -> None:
+        self.scenario = scenario
+        self.robot = robot
+        self.rng = rng
+        self.p = params or SkillParams()
+        self.recognizer = recognizer or shipped_recognizer()
+        self.model = kmr_iiwa_arm()
+        warm_up(self.model)
+        warm_up_monitor(self.model)
+        self.T_base_slots = kit_slots_in_base()
+        smap = build_scenario_map(scenario)
+        self.layout = layout_points(scenario, smap)
+        self.dt_nav = 1.0 / scenario.sensors.laser_rate_hz
+        limits = MotionLimits(
+            v_max=BASE_LIMITS.max_speed,
+            a_max=BASE_LIMITS.max_accel,
+            w_max=BASE_LIMITS.max_yaw_rate,
+            alpha_max=BASE_LIMITS.max_yaw_accel,
+        )
+        start = scenario.robot.start
+        self.start_pose = np.array([start.x_m, start.y_m, np.radians(start.yaw_deg)])
+        self.nav = Navigator(
+            smap.grid,
+            self.start_pose,
+            np.diag([0.05**2, 0.05**2, np.radians(2.0) ** 2]),
+            segments_world=smap.wall_segments,
+            circles_world=smap.leg_circles,
+            limits=limits,
+            planning_grid=smap.planning_grid,
+            params=NavigatorParams(local=LocalPlannerParams(latency=self.dt_nav + 0.1)),
+        )
+        self.field: DistanceField | None = None
+        self.mem = TaskMemory()
+        self.detector = DetectorParams()
+
+    # ------------------------------------------------------------------ state and helpers
+    def pose_estimate(self) -> F64:
+        """The base pose estimate (x, y m, yaw rad) in the map (= world) frame."""
+        return self.nav.localizer.estimate.pose.copy()
+
+    def T_world_base(self) -> F64:
+        """The base pose estimate as a (4, 4) transform."""
+        return se2_to_T(*self.pose_estimate())
+
+    def skills(self) -> dict[State, Skill]:
+        """The skill of every non-terminal state, for :func:`~kittingbot.mission.run_mission`."""
+        return {
+            State.NAVIGATE: self.navigate,
+            State.LOCATE_CONTAINER: self.locate_container,
+            State.OBSERVE_CONTENT: self.observe_content,
+            State.PICK: self.pick,
+            State.VERIFY_GRASP: self.verify_grasp,
+            State.RECOGNIZE: self.recognize,
+            State.PLACE: self.place,
+            State.RETURN_PART: self.return_part,
+            State.DELIVER: self.deliver,
+        }
+
+    def _memory(self, ms: MissionState) -> TaskMemory:
+        if self.mem.task != ms.task:
+            self.mem = TaskMemory(task=ms.task)
+        return self.mem
+
+    def _q(self) -> F64:
+        """The arm's encoders (rad), clipped to the limits (noise may read a joint resting at
+        its limit as just beyond it)."""
+        return self.model.clip(self.robot.arm_state().position)
+
+    def _sense_field(self, cameras: tuple[str, ...]) -> None:
+        """Rebuild the arm planner's known scene from the cameras' current frames (robot points
+        removed, isolated outliers dropped) plus the floor."""
+        t0 = time.process_time()
+        T_wb = self.T_world_base()
+        q = self._q()
+        pts = [depth_points(self.robot, cam) for cam in cameras]
+        p = remove_robot_points(self.model, q, T_wb, np.concatenate(pts), ROBOT_PADDING_M)
+        mount = T_wb[:2, 3]
+        h = self.p.field_half_extent
+        lo = np.r_[mount - h, -0.1]
+        hi = np.r_[mount + h, self.p.field_height]
+        fld = DistanceField.around(lo, hi, self.p.field_resolution)
+        objects = [c.points for c in cluster_points(p, SSMParams(min_points=5))]
+        if objects:
+            fld.add_points(np.concatenate(objects))
+        step = self.p.field_resolution / 2
+        X, Y = np.meshgrid(np.arange(lo[0], hi[0], step), np.arange(lo[1], hi[1], step))
+        fld.add_points(np.c_[X.ravel(), Y.ravel(), np.full(X.size, 0.001)])
+        fld.add_points(self.layout)  # what the robot knows of the layout, also where it is hidden
+        self.field = fld
+        self.robot.wait(time.process_time() - t0)
+
+    def _scene(self) -> DistanceField:
+        if self.field is None:
+            self._sense_field((PTSS_CAMERA.name,))
+        assert self.field is not None
+        return self.field
+
+    def _move_arm(self, goal: JointGoal | PoseGoal, held: bool = False) -> str:
+        """Plan (SMTO) and execute (monitored) an arm motion; "" or why it failed."""
+        T_wb = self.T_world_base()
+        kw: dict[str, object] = {}
+        if held:
+            kw = {
+                "constraint": _down_axis_constraint(self.p.upright_max_angle),
+                "payload": Payload.point(self.p.payload_kg),
+                "attached_spheres_tip": np.array([self.p.held_sphere_tip]),
+            }
+        q0 = self._q()
+        t0 = time.process_time()
+        pb = build_problem(
+            self.model, q0, goal, self.rng, T_world_root=T_wb, field=self._scene(),
+            **kw,  # type: ignore[arg-type]
+        )  # fmt: skip
+        res = solve(pb, self.rng) if pb.goal_status.value == "success" else None
+        self.robot.wait(time.process_time() - t0)
+        if res is None:
+            return f"goal: {pb.goal_reason}"
+        if not res.success or res.trajectory is None:
+            return f"planning: {res.reason}"
+        ex = execute_arm_motion(
+            self.robot, self.model, res.trajectory, self._scene(), T_wb, self.rng
+        )
+        return "" if ex.success else f"execution: {ex.reason}"
+
+    def _move_linear(self, T_world_goal: F64, steps: int = 12) -> str:
+        """Move the TCP along a straight line to ``T_world_goal`` (4, 4) with fixed orientation
+        (Cartesian, not checked against the scene: the short approach and retreat moves whose
+        clearance the grasp planner checked). "" or why it failed."""
+        T_wb = self.T_world_base()
+        q0 = self._q()
+        T0 = fk_tip(self.model, q0, T_wb)
+        s = np.linspace(0.0, 1.0, steps + 1)[1:]
+        poses = np.repeat(T_world_goal[None], steps, axis=0)
+        poses[:, :3, 3] = T0[:3, 3] + s[:, None] * (T_world_goal[:3, 3] - T0[:3, 3])
+        Q, ep, er = track_poses(self.model, q0, poses, T_wb)
+        if ep.max() > 2e-3 or er.max() > 2e-2 or not self.model.within_limits(Q[-1]):
+            return f"no straight-line IK (error {ep.max() * 1e3:.1f} mm, {er.max():.3f} rad)"
+        m = self.model
+        traj = time_parametrize(
+            np.vstack([q0, Q]),
+            m.v_max * self.p.linear_speed_scale,
+            m.a_max * self.p.linear_speed_scale,
+            m.joint_names,
+        )
+        self.robot.follow_arm_trajectory(traj)
+        self.robot.wait(float(traj.times[-1]) + 0.2)
+        return ""
+
+    def _gripper(self, width: float, seconds: float, force: float | None = None) -> None:
+        self.robot.command_gripper(width, self.p.grip_force if force is None else force)
+        self.robot.wait(seconds)
+
+    def _tuck(self) -> str:
+        q = self._q()
+        goal = np.radians(self.p.tuck_arm_deg)
+        if np.max(np.abs(q - goal)) < 0.02:
+            return ""
+        self._point_ptu_ahead()
+        self._sense_field((PTSS_CAMERA.name,))
+        return self._move_arm(JointGoal(goal))
+
+    def _point_ptu_ahead(self) -> None:
+        self.robot.point_ptu(0.0, np.radians(35.0))
+        self.robot.wait(1.0)
+
+    def _drive(self, goal: F64, dock: bool, approach: tuple[float, float] = (1.0, 0.0)) -> str:
+        """Localize at rest, plan and drive to ``goal`` (x, y, yaw); "" or why not."""
+        robot, nav, dt = self.robot, self.nav, self.dt_nav
+        for _ in range(3):
+            nav.step(robot.odometry(), robot.laser_scans(), robot.now(), dt)
+            robot.wait(dt)
+        r = charge_compute(self.robot, nav.set_goal, goal, dock=dock, approach_base=approach)
+        if not r.ok:
+            return f"planning: {r.reason}"
+        t0 = robot.now()
+        state, reason = nav.state, ""
+        while robot.now() - t0 < self.p.nav_time_limit_s:
+            w0 = time.process_time()
+            st = nav.step(robot.odometry(), robot.laser_scans(), robot.now(), dt)
+            robot.command_base_velocity(st.command.twist_base)
+            state, reason = st.state, st.reason
+            robot.wait(max(dt, time.process_time() - w0))
+            if state in (NavState.SUCCEEDED, NavState.FAILED):
+                break
+        robot.command_base_velocity(np.zeros(3))
+        robot.wait(0.3)
+        if state is NavState.SUCCEEDED:
+            return ""
+        return reason or f"not arrived within {self.p.nav_time_limit_s:.0f} s"
+
+    # ------------------------------------------------------------------ skills
+    def navigate(
+        self, robot: RobotInterface, task: PickTask | None, ms: MissionState
+    ) -> StepResult:
+        """Tuck the arm and drive to the picking pose of the task's container."""
+        assert task is not None
+        self._memory(ms)
+        why = self._tuck()
+        if why:
+            return StepResult(Outcome.FAILED, f"tucking the arm: {why}")
+        goal = picking_pose(self.scenario, task.container)
+        why = self._drive(goal.pose_world, dock=True, approach=goal.approach_base)
+        self.field = None
+        return StepResult(Outcome.FAILED, why) if why else StepResult(Outcome.OK)
+
+    def locate_container(
+        self, robot: RobotInterface, task: PickTask | None, ms: MissionState
+    ) -> StepResult:
+        """Detect the task's container with the PTSS near its nominal place."""
+        assert task is not None
+        mem = self._memory(ms)
+        c = self.scenario.container(task.container)
+        model = klt(c.model)
+        nominal = self.scenario.T_world_container(task.container)[:3, 3]
+        rim = nominal + np.array([0.0, 0.0, model.height])
+        look_at(robot, rim, self.T_world_base())
+        frame = robot.rgbd(PTSS_CAMERA.name)
+        res = charge_compute(self.robot, detect_containers, frame, [model], self.detector, self.rng)
+        near = [
+            d
+            for d in res.detections
+            if np.linalg.norm(d.T_world_box[:2, 3] - rim[:2]) <= self.p.detect_max_offset_m
+        ]
+        if not near:
+            why = res.no_detection.message if res.no_detection else "only other boxes were seen"
+            return StepResult(Outcome.FAILED, f"{task.container} not found: {why}")
+        mem.T_world_box = near[0].T_world_box
+        self._sense_field((PTSS_CAMERA.name,))
+        return StepResult(Outcome.OK)
+
+    def observe_content(
+        self, robot: RobotInterface, task: PickTask | None, ms: MissionState
+    ) -> StepResult:
+        """Wrist camera above the box; segment the content and rank the grasps."""
+        assert task is not None
+        mem = self._memory(ms)
+        assert mem.T_world_box is not None
+        c = self.scenario.container(task.container)
+        model = klt(c.model)
+        obs = observation_pose(mem.T_world_box, model, WRIST_CAMERA.info, WRIST_CAMERA.depth_max)
+        why = self._move_arm(PoseGoal(obs.T_world_tcp))
+        if why:
+            return StepResult(Outcome.FAILED, f"to the observation pose: {why}")
+        robot.wait(0.2)
+        frame = robot.rgbd(WRIST_CAMERA.name)
+        kind = PartKind.PIPE if task.part_kind == "pipe" else PartKind.SUPPORT
+        insert = None if c.insert is None else slotted_insert(c.insert.slots, c.insert.pitch_m)
+        seg = charge_compute(
+            self.robot, segment_content, frame, mem.T_world_box, model, kind, insert
+        )
+        res = charge_compute(self.robot, plan_grasps, seg)
+        grasps = tuple(
+            g
+            for g in res.grasps
+            if all(
+                np.linalg.norm(g.T_world_grasp[:3, 3] - r) > self.p.skip_radius
+                for r in mem.rejected
+            )
+        )
+        if not grasps:
+            why = res.detail or "every graspable part was rejected before"
+            return StepResult(Outcome.NOTHING_LEFT, f"{task.container}: {why}")
+        mem.grasps = grasps
+        mem.hangs = tuple(
+            float(g.T_world_grasp[2, 3] - seg.segments[g.segment].points_world[:, 2].min())
+            for g in grasps
+        )
+        self._sense_field((PTSS_CAMERA.name, WRIST_CAMERA.name))
+        return StepResult(Outcome.OK)
+
+    def pick(self, robot: RobotInterface, task: PickTask | None, ms: MissionState) -> StepResult:
+        """Pre-grasp (planned), straight down, close, straight up — with the next-ranked grasp."""
+        mem = self._memory(ms)
+        if not mem.grasps:
+            return StepResult(Outcome.FAILED, "no grasp to try")
+        k = min(ms.used("grasp"), len(mem.grasps) - 1)
+        g = mem.grasp = mem.grasps[k]
+        mem.hang = mem.hangs[k]
+        self._gripper(g.opening, self.p.open_s)
+        why = self._move_arm(PoseGoal(g.T_world_pregrasp))
+        if why:
+            return StepResult(Outcome.FAILED, f"to the pre-grasp: {why}")
+        why = self._move_linear(g.T_world_grasp)
+        if why:
+            return StepResult(Outcome.FAILED, f"approach: {why}")
+        self._gripper(0.0, self.p.close_s)
+        why = self._move_linear(g.T_world_lift)
+        if why:
+            return StepResult(Outcome.FAILED, f"lift: {why}")
+        return StepResult(Outcome.OK)
+
+    def verify_grasp(
+        self, robot: RobotInterface, task: PickTask | None, ms: MissionState
+    ) -> StepResult:
+        """The fingers hold something after the lift."""
+        w = robot.gripper_state().width
+        if w < self.p.min_held_width:
+            self._gripper(self._open_width(), self.p.open_s)
+            return StepResult(Outcome.FAILED, f"nothing in the gripper (opening {w * 1e3:.1f} mm)")
+        return StepResult(Outcome.OK)
+
+    def recognize(
+        self, robot: RobotInterface, task: PickTask | None, ms: MissionState
+    ) -> StepResult:
+        """Show the held part to the PTSS (beside the arm, broad side towards the camera); the
+        CNN must name the task's variant (a part that is not a support — the pipe — must come
+        out unknown)."""
+        assert task is not None
+        mem = self._memory(ms)
+        why = self._move_arm(PoseGoal(self._show_pose()), held=True)
+        if why:
+            return StepResult(Outcome.FAILED, f"to the show pose: {why}")
+        T_wb = self.T_world_base()
+        T_world_tcp = fk_tip(self.model, self._q(), T_wb)
+        look_at(robot, T_world_tcp[:3, 3], T_wb)
+        expected = task.part_kind if task.part_kind in self.recognizer.classes else UNKNOWN
+        label = UNKNOWN
+        for _ in range(self.p.looks):
+            frame = robot.rgbd(PTSS_CAMERA.name)
+            pred = charge_compute(self.robot, self.recognizer.recognize, frame, T_world_tcp)
+            label = pred.label
+            if label == expected:
+                return StepResult(Outcome.OK)
+            robot.wait(0.2)
+        if mem.grasp is not None:
+            mem.rejected.append(mem.grasp.T_world_grasp[:3, 3].copy())
+        return StepResult(Outcome.WRONG_VARIANT, f"recognized {label}, expected {expected}")
+
+    def _show_pose(self) -> F64:
+        """TCP pose (4, 4, world) where the PTSS sees the held part clear of the arm: at
+        ``show_tcp_base`` in the base frame, pointing down, the fingers' closing axis (the
+        part's broad side) facing the camera."""
+        T_wb = self.T_world_base()
+        p = (T_wb @ np.r_[self.p.show_tcp_base, 1.0])[:3]
+        eye = self.robot.rgbd(PTSS_CAMERA.name).T_world_cam[:3, 3]
+        y = np.r_[(eye - p)[:2], 0.0]
+        y /= np.linalg.norm(y)
+        z = np.array([0.0, 0.0, -1.0])
+        T = np.eye(4)
+        T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = np.cross(y, z), y, z, p
+        return T
+
+    def place(self, robot: RobotInterface, task: PickTask | None, ms: MissionState) -> StepResult:
+        """Carry the part upright over the compartment, lower it, release it, retreat."""
+        assert task is not None
+        mem = self._memory(ms)
+        T_wb = self.T_world_base()
+        T_world_slot = T_wb @ self.T_base_slots[task.kit_slot - 1]
+        assert mem.grasp is not None
+        z_release = T_world_slot[2, 3] + mem.hang + self.p.place_clearance
+        why = ""
+        for turn in (0.0, np.pi):
+            T_goal = self._place_pose(
+                mem.grasp.T_world_grasp, T_world_slot, turn, z_release + self.p.retreat
+            )
+            why = self._move_arm(PoseGoal(T_goal), held=True)
+            if not why:
+                break
+        if why:
+            return StepResult(Outcome.FAILED, f"to the kit: {why}")
+        T_now = fk_tip(self.model, self._q(), T_wb)
+        T_down = T_now.copy()
+        T_down[2, 3] = z_release
+        why = self._move_linear(T_down)
+        if why:
+            return StepResult(Outcome.FAILED, f"lowering: {why}")
+        self._gripper(self._open_width(), self.p.open_s)
+        T_up = T_down.copy()
+        T_up[2, 3] += self.p.retreat
+        why = self._move_linear(T_up)
+        return StepResult(Outcome.FAILED, f"retreat: {why}") if why else StepResult(Outcome.OK)
+
+    def return_part(
+        self, robot: RobotInterface, task: PickTask | None, ms: MissionState
+    ) -> StepResult:
+        """Put the held part back where it was taken from."""
+        mem = self._memory(ms)
+        if mem.grasp is None:
+            return StepResult(Outcome.OK)
+        g = mem.grasp
+        why = self._move_arm(PoseGoal(g.T_world_lift), held=True)
+        if why:
+            return StepResult(Outcome.FAILED, f"back over the box: {why}")
+        T_release = g.T_world_grasp.copy()
+        T_release[2, 3] += self.p.place_clearance
+        why = self._move_linear(T_release)
+        if why:
+            return StepResult(Outcome.FAILED, f"lowering: {why}")
+        self._gripper(self._open_width(), self.p.open_s)
+        why = self._move_linear(g.T_world_lift)
+        return StepResult(Outcome.FAILED, f"retreat: {why}") if why else StepResult(Outcome.OK)
+
+    def deliver(self, robot: RobotInterface, task: PickTask | None, ms: MissionState) -> StepResult:
+        """Tuck the arm and drive the kit back to the start pose."""
+        why = self._tuck()
+        if why:
+            return StepResult(Outcome.FAILED, f"tucking the arm: {why}")
+        why = self._drive(self.start_pose, dock=False)
+        return StepResult(Outcome.FAILED, why) if why else StepResult(Outcome.OK)
+
+    # ------------------------------------------------------------------ geometry
+    def _open_width(self) -> float:
+        g = self.mem.grasp
+        return g.opening if g is not None else 0.08
+
+    def _place_pose(self, T_tcp: F64, T_world_slot: F64, turn: float, z: float) -> F64:
+        """TCP pose over the compartment: the part keeps the orientation relative to the
+        container it had at the grasp ``T_tcp`` (4, 4), mapped onto the kit box (long sides
+        parallel), turned by ``turn`` rad about the vertical; the TCP over the compartment's
+        centre at height ``z``."""
+        assert self.mem.T_world_box is not None
+        T_box_tcp = invert(self.mem.T_world_box) @ T_tcp
+        T_slot_frame = T_world_slot.copy()
+        c, s = np.cos(turn), np.sin(turn)
+        T_slot_frame[:3, :3] = T_world_slot[:3, :3] @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+        T = T_slot_frame @ T_box_tcp
+        T[:3, 3] = np.r_[T_world_slot[:2, 3], z]
+        return T

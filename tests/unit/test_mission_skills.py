@@ -1,0 +1,60 @@
+"""Pieces of the mission's skills that need no simulator: the known layout, the kit slots."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from kittingbot.config import load_scenario
+from kittingbot.core.errors import InputError
+from kittingbot.mission.skills import layout_points
+from kittingbot.navigation import build_scenario_map
+from kittingbot.planning.robot_model import site_pose
+from kittingbot.planning.robots import kit_slots_in_base
+
+
+def test_layout_points_lie_on_walls_tables_and_legs() -> None:
+    sc = load_scenario("showcase")
+    smap = build_scenario_map(sc)
+    p = layout_points(sc, smap, step=0.05)
+    sx, sy = sc.room.size_m
+    on_wall = (np.abs(np.abs(p[:, 0]) - sx / 2) < 1e-6) | (np.abs(np.abs(p[:, 1]) - sy / 2) < 1e-6)
+    assert p[on_wall, 2].max() == pytest.approx(sc.room.wall_height_m)
+    rest = p[~on_wall]
+    # every other point is on a table top (at its height, inside its rectangle) or a leg column
+    for t in sc.tables:
+        c = np.asarray(t.centre_m)
+        top = rest[np.abs(rest[:, 2] - t.size_m[2]) < 1e-9]
+        near = top[np.linalg.norm(top[:, :2] - c, axis=1) < 1.0]
+        assert near.shape[0] > 100
+        assert np.all(np.linalg.norm(near[:, :2] - c, axis=1) <= np.hypot(*t.size_m[:2]) / 2 + 0.05)
+    legs = smap.leg_circles
+    below = rest[rest[:, 2] < min(t.size_m[2] for t in sc.tables) - 1e-6]
+    d = np.min(np.linalg.norm(below[:, None, :2] - legs[None, :, :2], axis=2) - legs[None, :, 2], 1)
+    assert np.all(np.abs(d) < 1e-6)
+    # nothing in the middle of the room (containers, parts and people are sensed, not known)
+    assert not np.any(np.linalg.norm(p[:, :2], axis=1) < 2.0)
+
+
+def test_kit_slots_lie_in_the_kit_boxes_behind_the_arm() -> None:
+    T = kit_slots_in_base()
+    assert T.shape == (3, 4, 4)
+    np.testing.assert_allclose(T[:, :3, :3], np.broadcast_to(np.eye(3), (3, 3, 3)))
+    assert np.all(T[:, 0, 3] < 0.0)  # behind the arm's mount at x = +0.28 m
+    np.testing.assert_allclose(np.diff(T[:, 1, 3]), -0.205, atol=1e-9)
+
+
+def test_site_pose_errors_name_the_file_and_the_problem(tmp_path) -> None:
+    xml = tmp_path / "r.xml"
+    xml.write_text(
+        "<mujoco><worldbody><body name='b'><body name='c' pos='1 0 0'><joint name='j'/>"
+        "<site name='s' pos='0 1 0'/></body><site name='t' pos='0 0 2'/></body></worldbody>"
+        "</mujoco>"
+    )
+    np.testing.assert_allclose(site_pose(xml, "b", "t")[:3, 3], [0.0, 0.0, 2.0])
+    with pytest.raises(InputError, match="moves with joints"):
+        site_pose(xml, "b", "s")
+    with pytest.raises(InputError, match="no site named 'u'"):
+        site_pose(xml, "b", "u")
+    with pytest.raises(InputError, match="no body named 'x'"):
+        site_pose(xml, "x", "s")
