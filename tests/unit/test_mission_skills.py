@@ -58,3 +58,28 @@ def test_site_pose_errors_name_the_file_and_the_problem(tmp_path) -> None:
         site_pose(xml, "b", "u")
     with pytest.raises(InputError, match="no body named 'x'"):
         site_pose(xml, "x", "s")
+
+
+def test_straight_moves_stay_in_the_joint_limits_when_an_encoder_reads_beyond() -> None:
+    """Regression: a joint resting at its limit read just beyond it (encoder noise) made the
+    straight-line move command a trajectory outside the limits, which the twin refuses."""
+    from kittingbot.core.rng import make_rng
+    from kittingbot.execution.fake_robot import FakeRobot
+    from kittingbot.mission.skills import KittingSkills
+    from kittingbot.planning import fk_tip
+
+    sc = load_scenario("compact")
+    robot = FakeRobot(q_arm=np.radians([10.0, 40.0, 0.0, -80.0, 0.0, 60.0, 0.0]))
+    skills = KittingSkills(sc, robot, make_rng(0))
+    m = skills.model
+    q = robot.arm_state().position.copy()
+    q[6] = m.upper[6] + 2e-4
+    robot.hold_arm(q)
+    T_goal = fk_tip(m, m.clip(q), skills.T_world_base())
+    T_goal[2, 3] -= 0.05
+    assert skills._move_linear(T_goal) == ""
+    traj = robot._traj
+    assert traj is not None and m.within_limits(traj.positions)
+    np.testing.assert_allclose(
+        fk_tip(m, traj.positions[-1], skills.T_world_base()), T_goal, atol=1e-3
+    )

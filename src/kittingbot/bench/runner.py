@@ -21,6 +21,7 @@ SUITES = {
     "planning": "planning_suite",
     "replanning": "replanning_suite",
     "navigation": "nav_suite",
+    "mission": "mission_suite",
 }
 """Suite name → module of ``kittingbot.bench`` whose ``run(n, seed, console)`` runs it."""
 

@@ -39,6 +39,7 @@ from kittingbot.assets.robot import (
     WRIST_CAMERA,
 )
 from kittingbot.config.schema import Scenario
+from kittingbot.core.errors import SimulationError
 from kittingbot.core.transforms import invert, se2_to_T
 from kittingbot.execution.arm_executor import (
     ROBOT_PADDING_M,
@@ -319,9 +320,12 @@ class KittingSkills:
             return f"goal: {pb.goal_reason}"
         if not res.success or res.trajectory is None:
             return f"planning: {res.reason}"
-        ex = execute_arm_motion(
-            self.robot, self.model, res.trajectory, self._scene(), T_wb, self.rng
-        )
+        try:
+            ex = execute_arm_motion(
+                self.robot, self.model, res.trajectory, self._scene(), T_wb, self.rng
+            )
+        except SimulationError as e:  # the controller refused a command
+            return f"execution: the arm refused the motion: {e}"
         return "" if ex.success else f"execution: {ex.reason}"
 
     def _move_linear(self, T_world_goal: F64, steps: int = 12) -> str:
@@ -335,7 +339,7 @@ class KittingSkills:
         poses = np.repeat(T_world_goal[None], steps, axis=0)
         poses[:, :3, 3] = T0[:3, 3] + s[:, None] * (T_world_goal[:3, 3] - T0[:3, 3])
         Q, ep, er = track_poses(self.model, q0, poses, T_wb)
-        if ep.max() > 2e-3 or er.max() > 2e-2 or not self.model.within_limits(Q[-1]):
+        if ep.max() > 2e-3 or er.max() > 2e-2 or not self.model.within_limits(Q):
             return f"no straight-line IK (error {ep.max() * 1e3:.1f} mm, {er.max():.3f} rad)"
         m = self.model
         traj = time_parametrize(
@@ -344,7 +348,10 @@ class KittingSkills:
             m.a_max * self.p.linear_speed_scale,
             m.joint_names,
         )
-        self.robot.follow_arm_trajectory(traj)
+        try:
+            self.robot.follow_arm_trajectory(traj)
+        except SimulationError as e:  # the controller refused the command
+            return f"the arm refused the motion: {e}"
         self.robot.wait(float(traj.times[-1]) + 0.2)
         return ""
 
@@ -551,21 +558,22 @@ class KittingSkills:
         assert mem.grasp is not None
         z_release = T_world_slot[2, 3] + mem.hang + self.p.place_clearance
         why = ""
-        for turn in (0.0, np.pi):
+        for turn in (0.0, np.pi):  # the part's two orientations that fit the compartment
             T_goal = self._place_pose(
                 mem.grasp.T_world_grasp, T_world_slot, turn, z_release + self.p.retreat
             )
             why = self._move_arm(PoseGoal(T_goal), held=True)
+            if why:
+                why = f"to the kit: {why}"
+                continue
+            T_down = fk_tip(self.model, self._q(), T_wb)
+            T_down[2, 3] = z_release
+            why = self._move_linear(T_down)
             if not why:
                 break
+            why = f"lowering: {why}"
         if why:
-            return StepResult(Outcome.FAILED, f"to the kit: {why}")
-        T_now = fk_tip(self.model, self._q(), T_wb)
-        T_down = T_now.copy()
-        T_down[2, 3] = z_release
-        why = self._move_linear(T_down)
-        if why:
-            return StepResult(Outcome.FAILED, f"lowering: {why}")
+            return StepResult(Outcome.FAILED, why)
         self._gripper(self._open_width(), self.p.open_s)
         T_up = T_down.copy()
         T_up[2, 3] += self.p.retreat

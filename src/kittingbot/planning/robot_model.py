@@ -361,17 +361,22 @@ def _find_site(m: _Mjcf, b: _Body, name: str) -> tuple[_Body, F64] | None:
     return None
 
 
+def _body_and_site(m: _Mjcf, body: str, site: str) -> tuple[_Body, _Body, F64]:
+    """Body ``body``, the body carrying ``site`` below it and the site's pose in that body;
+    InputError naming the file if either is missing."""
+    root_b = _find(_parse_bodies(m), body)
+    if root_b is None:
+        raise InputError(f"{m.path}: no body named {body!r}")
+    found = _find_site(m, root_b, site)
+    if found is None:
+        raise InputError(f"{m.path}: no site named {site!r} below body {body!r}")
+    return root_b, found[0], found[1]
+
+
 def site_pose(path: str | Path, body: str, site: str) -> F64:
     """Pose (4, 4) of ``site`` in ``body``'s frame, read from an MJCF file; the site must be on
     ``body`` or a body rigidly attached below it (no joint in between)."""
-    m = _Mjcf(Path(path))
-    root_b = _find(_parse_bodies(m), body)
-    if root_b is None:
-        raise InputError(f"{path}: no body named {body!r}")
-    found = _find_site(m, root_b, site)
-    if found is None:
-        raise InputError(f"{path}: no site named {site!r} below body {body!r}")
-    b, T = found
+    root_b, b, T = _body_and_site(_Mjcf(Path(path)), body, site)
     while b is not root_b:
         if b.joints:
             raise InputError(f"{path}: site {site!r} moves with joints below body {body!r}")
@@ -482,14 +487,7 @@ def load_mjcf(
     with ``contype`` or ``conaffinity`` ≠ 0.
     """
     m = _Mjcf(Path(path), _xml)
-    world = _parse_bodies(m)
-    root_b = _find(world, root)
-    if root_b is None:
-        raise InputError(f"{path}: no body named {root!r}")
-    found = _find_site(m, root_b, tip)
-    if found is None:
-        raise InputError(f"{path}: no site named {tip!r} below body {root!r}")
-    tip_body, T_body_tip = found
+    root_b, tip_body, T_body_tip = _body_and_site(m, root, tip)
 
     chain: list[_Body] = []
     b: _Body | None = tip_body
