@@ -34,7 +34,7 @@ def test_box_on_the_path_is_detected_and_avoided(ctx):
     # detected within three PTSS periods of its appearance (the robot clock also carries the
     # monitor's own compute time, which grows on a loaded machine), and avoided
     assert 0.0 <= ep.detection_latency_s <= 3 / 15 + 0.05
-    assert any(ev.action in ("replan", "stop") for ev in r.events)
+    assert len(r.replan_s) >= 1  # a new plan around it was switched to (moving or from rest)
     assert ep.min_clearance_m > 0.0
     # the arm reached the goal of the initial plan
     assert np.linalg.norm(ep.executed_tcp[-1] - ep.initial_tcp[-1]) < 0.02
@@ -46,4 +46,5 @@ def test_person_walking_by_is_respected(ctx):
     assert ep is not None
     assert ep.result.success, ep.result.reason
     assert not ep.collided
-    assert ep.violations == 0
+    # the walker inserted by the episode (the twin's own workers are counted apart)
+    assert ep.violations_by.get("person", 0) == 0

@@ -156,3 +156,27 @@ def test_person_standing_in_the_way_stops_the_arm_without_a_replanning_loop(setu
     assert np.abs(switches[-1][2].velocities[-1]).max() < 1e-9
     _, v_end = mon.state(steps[-1][1])
     assert np.abs(v_end).max() < 1e-9
+
+
+def test_switch_under_a_speed_scale_is_continuous_and_keeps_the_scale(setup):
+    """Slowed down by separation monitoring (scale 0.6), a blocked path is replanned and
+    switched to at speed: the command stays continuous and the new path is followed at the
+    allowed scale, not at full speed."""
+    model, nominal = setup
+    n_replan = 0
+    for seed in range(3):
+        _, steps, switches = _run(
+            model, nominal, _field(), 4, _blob(model, nominal, 0.8), seed=seed,
+            scale=lambda t, q: 0.6,
+        )  # fmt: skip
+        assert steps[-1][2].action is Action.DONE
+        replans = [s for _, _, s in steps if s.action is Action.REPLAN]
+        n_replan += len(replans)
+        assert all(s.scale == pytest.approx(0.6) for s in replans)
+        for q_old, v_old, traj, _, _, _ in switches:
+            np.testing.assert_allclose(traj.positions[0], q_old, atol=1e-6)
+            np.testing.assert_allclose(traj.velocities[0], v_old, atol=1e-6)
+        for _, _, traj, _, _, _ in switches[1:]:
+            # at most the allowed fraction of the joint speed limits (+ the timing's tolerance)
+            assert np.all(np.abs(traj.velocities) <= 0.6 * model.v_max * 1.02 + 1e-9)
+    assert n_replan >= 1

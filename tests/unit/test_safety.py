@@ -79,7 +79,8 @@ def test_person_in_the_way_stops_and_small_static_object_does_not():
         assert rep.n_people == 1
     pts = _person(tip[0] + 0.75, 0.0, rng)
     d_true = np.min(np.linalg.norm(pts[:, None] - c[None], axis=2) - model.sphere_radius[None])
-    assert rep.separation_m == pytest.approx(d_true, abs=0.05)
+    # the sensed points' distance, less the allowance for the torso and arms beyond them
+    assert rep.separation_m == pytest.approx(d_true - SSMParams().body_margin_m, abs=0.05)
     # a box on a table: not a person, full speed
     trk2 = PersonTracker(model)
     box = rng.uniform([0.6, 0.4, 0.8], [0.8, 0.6, 1.0], (300, 3))
@@ -111,3 +112,22 @@ def test_occlusion_of_a_static_object_is_not_motion():
         half = box[box[:, 1] < 0.5] if k % 2 else box[box[:, 1] >= 0.5]
         rep = trk.update(half, k / 15, Q, np.eye(4))
         assert rep.n_people == 0 and rep.scale == 1.0
+
+
+def test_tracker_is_warmed_up_only_after_continuous_observation():
+    model = kmr_iiwa_arm()
+    trk = PersonTracker(model)
+    prm = trk.params
+    empty = np.zeros((0, 3))
+    assert not trk.warmed_up(0.0)
+    n = int(np.ceil(prm.warmup_s * 15))
+    for k in range(n):
+        trk.update(empty, k / 15, Q, np.eye(4))
+        assert not trk.warmed_up(k / 15)
+    trk.update(empty, n / 15, Q, np.eye(4))
+    assert trk.warmed_up(n / 15)
+    # a gap longer than forget_s: stale until observed for warmup_s again
+    t_back = n / 15 + prm.forget_s + 0.1
+    assert not trk.warmed_up(t_back)
+    trk.update(empty, t_back, Q, np.eye(4))
+    assert not trk.warmed_up(t_back)

@@ -17,11 +17,12 @@ CPU time of this process, which the robot clock is charged; plans switched to wh
 after a stop alike), ``detection_latency_ms_median`` (obstacle appears → first predicted
 collision, sim time; boxes and arms on the path), ``collisions`` (episodes with any contact of
 the robot with an obstacle or person), ``separation_violations`` (control periods in which a
-person — the walker or the worker's arm — was closer to the arm than the protective distance S
-while the arm moved faster than ``MOVING_RAD_S``, more than the stopping time T after that
-person came within S: the system failed to stop in time; ``separation_breaches`` counts them
-without the T of grace — a hand that appears inside S cannot be stopped for at once),
-``stops``, ``min_clearance_m_median``
+person — the walker, the worker's arm or one of the twin's own workers — was closer to the arm
+than the protective distance S while the arm moved faster than ``MOVING_RAD_S``, more than the
+stopping time T after that person came within S: the system failed to stop in time;
+``separation_violations_obstacles`` those of the inserted walker and worker, the rest are the
+twin's own workers'; ``separation_breaches`` counts them without the T of grace — a hand that
+appears inside S cannot be stopped for at once), ``stops``, ``min_clearance_m_median``
 (smallest true distance from the arm's collision spheres to the obstacle, per episode), and
 ``stopping_time_s`` measured once: a full-speed brake of the arm to rest, plus the person
 classification latency (``SSMParams.min_track_frames`` monitor periods).
@@ -31,8 +32,9 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
+import mujoco
 import numpy as np
 from numpy.typing import NDArray
 from rich.console import Console
@@ -70,7 +72,7 @@ from kittingbot.planning.monitor import (
     warm_up_monitor,
 )
 from kittingbot.planning.robots import kmr_iiwa_arm
-from kittingbot.planning.safety import SSMParams, cluster_points, protective_distance
+from kittingbot.planning.safety import SSMParams, cluster_points, is_body, protective_distance
 from kittingbot.sim.obstacles import Obstacle, ObstacleDriver, build_world_with_obstacles
 from kittingbot.sim.simulation import SimState, Simulation
 from kittingbot.sim.world import World
@@ -88,8 +90,29 @@ FIELD_HALF = np.array([1.5, 1.5])  # m about the base, z from 0 to 2.2 m
 MIN_VIEW_M = 0.7
 """m: obstacles are placed where the PTSS sees them at least this far (its depth starts at 0.3 m;
 closer than this a box fills the view)."""
+GEOM_SPHERE, GEOM_CAPSULE = int(mujoco.mjtGeom.mjGEOM_SPHERE), int(mujoco.mjtGeom.mjGEOM_CAPSULE)
 MOVING_RAD_S = 0.05
 """rad/s: the arm counts as moving when any joint is faster."""
+LEAD_S = 0.9
+"""s: a box or a worker's arm on the path is in place this long before any part of the arm
+following the initial plan would touch it (a stop from full speed takes ≈ 0.55 s)."""
+MIN_APPEAR_S = 0.1
+"""s after the motion starts: the earliest an obstacle is in place."""
+CONTACT_ALLOWANCE_M = 0.03
+"""m: added to the collision spheres (without the model's margin) for the first-contact time
+that sets the lead (the gripper's finger plates are not fully inside the planning spheres)."""
+CONTACT_STEP_S = 0.02
+"""s: sampling of the initial plan for the first-contact time."""
+GOAL_CLEARANCE_M = 0.05
+"""m: a box keeps this clearance from the goal configuration (else the task is infeasible)."""
+ARM_REACH_M = 0.6
+"""m: how far the worker's arm moves in (at ``ARM_SPEED`` m/s) before it holds still."""
+ARM_SPEED = 1.0
+BODY_WALK_M = 1.5
+"""m: a worker reaching in walks this far to the table first (radially, at ``BODY_SPEED`` m/s)
+and stands ``BODY_BEHIND_SHOULDER_M`` behind the shoulder of the arm that reaches in."""
+BODY_SPEED = 1.0
+BODY_BEHIND_SHOULDER_M = 0.1
 DEFAULT_N = 12
 """episodes by default (≈ 10 min on the 2-core development VM)."""
 
@@ -114,6 +137,7 @@ class ObstacleRobot(SimRobot):
         self.model = model
         self.S = protective_distance(ssm)
         self.T_stop = ssm.stopping_time_s
+        self._workers = _worker_geoms(sim)
         self.reset_truth()
 
     def reset_truth(self) -> None:
@@ -121,6 +145,7 @@ class ObstacleRobot(SimRobot):
         self.contacts: list[str] = []
         self.min_clearance = float("inf")
         self.violations = 0
+        self.violations_by: dict[str, int] = {}
         self.breaches = 0
         self.entered: dict[str, float] = {}
         self.trace_t: list[float] = []
@@ -144,23 +169,51 @@ class ObstacleRobot(SimRobot):
         r = self.model.sphere_radius - self.model.margin
         t = sim.time
         moving = float(np.abs(sim.arm.velocity(sim.data)).max()) > MOVING_RAD_S
+        people: dict[str, float] = {}
         for ob in self.driver.obstacles:
             if t < ob.t_appear:
                 continue
             d = _distance(ob, t, c, r)
             self.min_clearance = min(self.min_clearance, d)
-            if ob.kind == "box":
-                continue
+            if ob.kind != "box":
+                people[ob.name] = d
+        for name, geoms in self._workers.items():
+            people[name] = min(_geom_distance(sim, g, c, r) for g in geoms)
+        for name, d in people.items():
             if d >= self.S:
-                self.entered.pop(ob.name, None)
+                self.entered.pop(name, None)
                 continue
-            t_in = self.entered.setdefault(ob.name, t)
+            t_in = self.entered.setdefault(name, t)
             if moving:
                 self.breaches += 1
                 if t - t_in > self.T_stop:
                     self.violations += 1
+                    self.violations_by[name] = self.violations_by.get(name, 0) + 1
         self.trace_t.append(t)
         self.trace_tcp.append(fk_tip(self.model, q, T)[:3, 3])
+
+
+def _worker_geoms(sim: Simulation) -> dict[str, list[int]]:
+    """Ids of the twin's workers' capsule and sphere geoms, by worker (``worker_<name>`` bodies
+    and their ``_arm`` bodies)."""
+    m = sim.model
+    out: dict[str, list[int]] = {}
+    for g in range(m.ngeom):
+        body = m.body(int(m.geom_bodyid[g])).name
+        if body.startswith("worker_") and int(m.geom_type[g]) in (GEOM_SPHERE, GEOM_CAPSULE):
+            out.setdefault(body.removesuffix("_arm"), []).append(g)
+    return out
+
+
+def _geom_distance(sim: Simulation, g: int, centres: F64, radii: F64) -> float:
+    """Smallest distance (m) between spheres (centres (S, 3), radii (S,)) and a capsule or
+    sphere geom ``g`` of the twin, where it is now."""
+    c = sim.data.geom_xpos[g]
+    r, half = sim.model.geom_size[g, :2]
+    axis = sim.data.geom_xmat[g].reshape(3, 3)[:, 2] * (
+        half if sim.model.geom_type[g] == GEOM_CAPSULE else 0.0
+    )
+    return float(np.min(_segment_distance(centres, c - axis, c + axis) - radii) - r)
 
 
 def _distance(ob: Obstacle, t: float, centres: F64, radii: F64) -> float:
@@ -220,8 +273,9 @@ def scene_field(ctx: Context) -> DistanceField:
     field = DistanceField.around(lo, hi, FIELD_RESOLUTION)
     q = ctx.robot.arm_state().position
     pts = remove_robot_points(ctx.model, q, T, depth_points(ctx.robot), ROBOT_PADDING_M)
-    objects = [c.points for c in cluster_points(pts, SSMParams(min_points=5))]
-    if objects:
+    prm = SSMParams(min_points=5)
+    objects = [c.points for c in cluster_points(pts, prm) if not is_body(c, prm)]
+    if objects:  # people standing in view are not part of the known scene
         field.add_points(np.concatenate(objects))
     # the floor is known (the twin's room): it is seen only where not hidden
     g = np.arange(lo[0], hi[0], FIELD_RESOLUTION / 2)
@@ -269,6 +323,31 @@ def point_ptss(ctx: Context, traj: JointTrajectory) -> None:
     look_at(ctx.robot, (far if far.shape[0] else p).mean(axis=0), ctx.sim.T_world_base())
 
 
+def first_contact_time(
+    ctx: Context, traj: JointTrajectory, ob: Obstacle, t_at: float, allowance_m: float
+) -> float:
+    """Earliest time (s of ``traj``) at which the arm's collision spheres (without the model's
+    margin) following ``traj`` come within ``allowance_m`` of the obstacle as it is at sim time
+    ``t_at`` (inf: never)."""
+    ts = np.arange(0.0, traj.duration + CONTACT_STEP_S, CONTACT_STEP_S)
+    qs = sample_many(traj, ts)[0]
+    c = sphere_centers(ctx.model, qs, ctx.sim.T_world_base())
+    r = ctx.model.sphere_radius - ctx.model.margin + allowance_m
+    hit = [k for k in range(ts.shape[0]) if _distance(ob, t_at, c[k], r) < 0.0]
+    return float(ts[hit[0]]) if hit else float("inf")
+
+
+def _on_path_candidates(
+    ctx: Context, traj: JointTrajectory, u_range: tuple[float, float]
+) -> tuple[F64, F64, NDArray[np.bool_]]:
+    """Fractions (k,) of the motion, their TCP points (k, 3) and which the PTSS sees."""
+    us = np.linspace(u_range[0], u_range[1], 23)
+    qs = sample_many(traj, us * traj.duration)[0]
+    T = ctx.sim.T_world_base()
+    ps = np.array([fk_tip(ctx.model, q, T)[:3, 3] for q in qs])
+    return us, ps, visible(ctx, ps)
+
+
 def place_obstacle(
     kind: str,
     traj: JointTrajectory,
@@ -278,9 +357,11 @@ def place_obstacle(
     u_range: tuple[float, float] = (0.3, 0.85),
 ) -> Obstacle:
     """An obstacle of ``kind`` for a motion ``traj`` starting at sim time ``t0``: on the path
-    (box, arm) where the PTSS sees it and before the arm gets there, or walking by clear of the
-    arm's reach (person)."""
-    m = ctx.model
+    (box, arm) where the PTSS sees it and at least ``LEAD_S`` before any part of the arm would
+    touch it (the arm can stop), a box clear of the goal configuration (else the task is
+    infeasible), a worker's arm in the PTSS's view along its reach; or walking by clear of the
+    arm's reach (person). If no candidate meets all of this (short motions), the one that meets
+    the view and goal conditions and leaves the most time is used, appearing at once."""
     T = ctx.sim.T_world_base()
     D = traj.duration
     if kind == "person":
@@ -295,29 +376,84 @@ def place_obstacle(
             "person", "person", PERSON_SIZE, t0 + rng.uniform(0.0, 0.5 * D),
             c - 2.5 * along, c + 2.5 * along, speed,
         )  # fmt: skip
-    us = np.linspace(u_range[0], u_range[1], 23)
-    qs = sample_many(traj, us * D)[0]
-    ps = np.array([fk_tip(m, q, T)[:3, 3] for q in qs])
-    seen = np.flatnonzero(visible(ctx, ps))
-    k = int(rng.choice(seen)) if seen.shape[0] else int(rng.integers(us.shape[0]))
-    u, p = float(us[k]), ps[k]
-    t_reach = u * D
-    latest = max(0.1, t_reach - 0.9)
-    t_app = t0 + rng.uniform(0.1, latest) if latest > 0.1 else t0 + 0.1
+    us, ps, seen = _on_path_candidates(ctx, traj, u_range)
+    goal = sphere_centers(ctx.model, traj.positions[-1:], T)[0]
+    best: tuple[tuple[bool, float], Obstacle] | None = None
+    for k in rng.permutation(us.shape[0]):
+        ob = _obstacle_at(kind, ps[k], T, rng)
+        if kind == "box" and not np.isfinite(first_contact_time(ctx, traj, ob, 0.0, 0.0)):
+            continue  # not on the path: the initial plan would not touch it
+        t_hit = first_contact_time(ctx, traj, ob, _in_place(ob), CONTACT_ALLOWANCE_M)
+        fair = bool(seen[k])
+        if kind == "arm":
+            fair &= _arm_visible(ctx, ob)
+        else:
+            fair &= _distance(ob, 0.0, goal, ctx.model.sphere_radius) >= GOAL_CLEARANCE_M
+        lo = MIN_APPEAR_S + _in_place(ob) - ob.t_appear  # appears after the motion starts
+        latest = min(t_hit, D) - LEAD_S
+        if fair and latest >= lo:
+            return _timed(ob, t0 + float(rng.uniform(lo, latest)))
+        if best is None or (fair, latest - lo) > best[0]:
+            best = ((fair, latest - lo), ob)
+    assert best is not None
+    return _timed(best[1], t0 + MIN_APPEAR_S + _in_place(best[1]) - best[1].t_appear)
+
+
+def _obstacle_at(kind: str, p: F64, T_world_base: F64, rng: np.random.Generator) -> Obstacle:
+    """A box just below the TCP path point ``p`` (3,), or a worker's arm reaching in
+    horizontally from outside with the hand there (appearing at t = 0 with no motion delay)."""
     if kind == "box":
         c = p + rng.uniform(-0.04, 0.04, 3) + np.array([0.0, 0.0, -0.12])
-        return Obstacle("box", "box", BOX_HALF, t_app, c, c)
-    # reaching in towards the robot from outside, horizontally, the hand on the path
-    radial = p - T[:3, 3]
+        return Obstacle("box", "box", BOX_HALF, 0.0, c, c)
+    radial = p - T_world_base[:3, 3]
     radial[2] = 0.0
     direction = radial / max(float(np.linalg.norm(radial)), 1e-9)
     tip = p + rng.uniform(-0.03, 0.03, 3) - np.array([0.0, 0.0, 0.1])
     p_end = tip + direction * ARM_SIZE[1]
-    p_start = p_end + direction * 0.6
+    p_start = p_end + direction * ARM_REACH_M
     return Obstacle(
-        "arm", "arm", ARM_SIZE, max(t0 + 0.1, t_app - 0.6), p_start, p_end, 1.0,
-        hold_s=rng.uniform(1.0, 2.5),
+        "arm", "arm", ARM_SIZE, 0.0, p_start, p_end, ARM_SPEED, hold_s=rng.uniform(1.0, 2.5)
+    )
+
+
+def worker_body(arm: Obstacle) -> Obstacle:
+    """The body of the worker whose ``arm`` reaches in (the ``person`` slot): it walks in
+    radially at ``BODY_SPEED`` over ``BODY_WALK_M``, stands at the shoulder while the arm
+    reaches in, holds and withdraws, then walks back out and disappears."""
+    direction = arm.p_start - arm.p_end
+    direction[2] = 0.0
+    direction /= max(float(np.linalg.norm(direction)), 1e-9)
+    shoulder = arm.p_end + direction * arm.size[1]
+    stand = shoulder + direction * BODY_BEHIND_SHOULDER_M
+    stand[2] = PERSON_SIZE[0] + PERSON_SIZE[1]
+    walk_s = BODY_WALK_M / BODY_SPEED
+    reach_s = _in_place(arm) - arm.t_appear
+    return Obstacle(
+        "person", "person", PERSON_SIZE, arm.t_appear - walk_s, stand + direction * BODY_WALK_M,
+        stand, BODY_SPEED, hold_s=2 * reach_s + arm.hold_s,
     )  # fmt: skip
+
+
+def _in_place(ob: Obstacle) -> float:
+    """Sim time (s) at which ``ob`` has reached its end position."""
+    L = float(np.linalg.norm(ob.p_end - ob.p_start))
+    return ob.t_appear + (L / ob.speed if ob.speed > 0 else 0.0)
+
+
+def _timed(ob: Obstacle, t_there: float) -> Obstacle:
+    """``ob`` timed to be in place (a box appears, an arm has reached in) at sim time
+    ``t_there``."""
+    return replace(ob, t_appear=t_there - (_in_place(ob) - ob.t_appear))
+
+
+def _arm_visible(ctx: Context, ob: Obstacle) -> bool:
+    """Whether the PTSS frustum holds the worker's arm along its reach (points on its axis at
+    the start and the end of the motion)."""
+    pts = []
+    for p in (ob.p_start, ob.p_end):
+        axis = ob.R_world()[:, 2] * ob.size[1]
+        pts += [p - axis, p, p + axis]
+    return bool(visible(ctx, np.array(pts)).all())
 
 
 @dataclass(frozen=True)
@@ -328,6 +464,7 @@ class Episode:
     result: ExecutionResult
     collided: bool
     violations: int
+    violations_by: dict[str, int]
     breaches: int
     min_clearance_m: float
     detection_latency_s: float
@@ -357,10 +494,12 @@ def run_episode(
         return None
     point_ptss(ctx, traj)
     field = scene_field(ctx)
-    t0 = ctx.robot.now()
+    # the motion starts after the executor's first separation-monitoring frames
+    t0 = ctx.robot.now() + ctx.ssm.warmup_s
     ob = place_obstacle(kind, traj, ctx, t0, rng, u_range)
-    parked = [o for o in slots() if o.name != ob.name]
-    ctx.robot.driver.set_obstacles([ob, *parked])
+    placed = [ob, worker_body(ob)] if kind == "arm" else [ob]
+    names = {o.name for o in placed}
+    ctx.robot.driver.set_obstacles([*placed, *(o for o in slots() if o.name not in names)])
     T = ctx.sim.T_world_base()
     tcp0 = tcp_path(ctx, traj)
     res = execute_arm_motion(
@@ -372,6 +511,7 @@ def run_episode(
         res,
         bool(ctx.robot.contacts),
         ctx.robot.violations,
+        dict(ctx.robot.violations_by),
         ctx.robot.breaches,
         ctx.robot.min_clearance,
         det,
@@ -450,6 +590,10 @@ def run(n: int | None, seed: int, console: Console) -> SuiteResult:
         "detection_latency_ms_median": det_sum["median"],
         "collisions": int(sum(e.collided for e in episodes)),
         "separation_violations": int(sum(e.violations for e in episodes)),
+        "separation_violations_obstacles": int(
+            sum(v for e in episodes for k, v in e.violations_by.items() if k in KINDS)
+        ),
+        "separation_violation_episodes": int(sum(e.violations > 0 for e in episodes)),
         "separation_breaches": int(sum(e.breaches for e in episodes)),
         "stops": int(sum(e.result.stops for e in episodes)),
         "min_clearance_m_median": clear["median"],
@@ -468,6 +612,7 @@ def run(n: int | None, seed: int, console: Console) -> SuiteResult:
                 "replan_ms": [1e3 * s for s in e.result.replan_s],
                 "stops": e.result.stops,
                 "violations": e.violations,
+                "violations_by": e.violations_by,
                 "min_clearance_m": e.min_clearance_m,
                 "detection_latency_ms": 1e3 * e.detection_latency_s,
                 "duration_s": e.result.duration_s,

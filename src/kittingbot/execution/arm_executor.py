@@ -23,9 +23,15 @@ from kittingbot.execution.interface import RobotInterface
 from kittingbot.perception.depth_filters import drop_flying_pixels
 from kittingbot.planning.collision import remove_robot_points
 from kittingbot.planning.distance_field import DistanceField
-from kittingbot.planning.monitor import Action, ExecutionMonitor, MonitorConfig, tail
+from kittingbot.planning.monitor import Action, ExecutionMonitor, MonitorConfig, command, tail
 from kittingbot.planning.robot_model import RobotModel
-from kittingbot.planning.safety import PersonTracker, SSMParams, cluster_points
+from kittingbot.planning.safety import (
+    PersonTracker,
+    SeparationReport,
+    SSMParams,
+    cluster_points,
+    protective_distance,
+)
 
 F64 = NDArray[np.float64]
 
@@ -63,9 +69,9 @@ class ExecutionResult:
     """Outcome of :func:`execute_arm_motion`: ``success`` (goal reached), ``reason`` if not,
     ``events`` the decisions, ``replan_s`` planning times (s, CPU) of the plans switched to
     (while moving, ``switches_moving`` of them, or from rest after a stop),
-    ``first_detection_t`` the first predicted collision (sim s, NaN if none), ``stops`` how
-    many times the arm was stopped, ``duration_s`` sim time of the motion, ``min_separation_m``
-    the smallest sensed separation to a person (m, inf: none seen)."""
+    ``first_detection_t`` the first cycle that found the path blocked (sim s, NaN if none),
+    ``stops`` how many times the arm was stopped, ``duration_s`` sim time of the motion,
+    ``min_separation_m`` the smallest sensed separation to a person (m, inf: none seen)."""
 
     success: bool
     reason: str
@@ -129,14 +135,19 @@ def execute_arm_motion(
     ssm: SSMParams | None = None,
     max_duration_s: float = 60.0,
     on_cycle: Callable[[float], None] | None = None,
+    tracker: PersonTracker | None = None,
 ) -> ExecutionResult:
     """Execute ``trajectory`` (starting at the arm's current configuration) with monitoring.
 
     ``scene_field`` holds the known scene (not modified); ``T_world_base`` the base pose
     estimate. Compute time of perception and monitoring (CPU time of this process) is charged
     with ``robot.wait``; rendering the camera frame is the sensor's, not charged.
-    ``on_cycle`` (optional, called with the sim time after every cycle: benchmarks record
-    ground truth there). A motion not finished after ``max_duration_s`` s of robot time fails.
+    ``tracker`` (optional) a person tracker kept across motions (its parameters replace
+    ``ssm``); a fresh one first observes ``SSMParams.warmup_s`` with the arm at rest (people
+    must be classified before the arm may start), then the arm starts at the speed scale
+    allowed. ``on_cycle`` (optional, called with the sim time after every cycle: benchmarks
+    record ground truth there). A motion not finished after ``max_duration_s`` s of robot time
+    fails.
     """
     cfg = config if config is not None else MonitorConfig()
     live = DistanceField(
@@ -144,27 +155,13 @@ def execute_arm_motion(
     )
     live.occupied[:] = scene_field.occupied
     live.dist[:] = scene_field.dist
-    tracker = PersonTracker(model, ssm)
+    if tracker is None:
+        tracker = PersonTracker(model, ssm)
     obstacle_params = replace(tracker.params, min_points=OBSTACLE_MIN_POINTS)
-    t_start = robot.now()
-    robot.follow_arm_trajectory(trajectory)
-    mon = ExecutionMonitor(
-        model, trajectory, t_start, rng, T_world_root=T_world_base, field=live, config=cfg
-    )
-    events: list[ExecutionEvent] = []
-    replans: list[float] = []
-    first_det = float("nan")
-    stops = switches = 0
-    min_sep = float("inf")
-    period = 1.0 / cfg.rate_hz
-    while True:
-        t_cycle = robot.now()
-        if t_cycle - t_start > max_duration_s:
-            return ExecutionResult(
-                False, f"the motion did not finish within {max_duration_s:.0f} s",
-                tuple(events), tuple(replans), first_det, stops, t_cycle - t_start, min_sep,
-                switches,
-            )  # fmt: skip
+
+    def sense(t: float) -> tuple[SeparationReport, float]:
+        """Perceive at sim time ``t``: track people, rebuild the live field; the report and
+        the compute time (s, CPU; rendering the frame is the sensor's, not counted)."""
         cam = depth_points(robot)
         w0 = time.process_time()
         q = robot.arm_state().position
@@ -173,21 +170,50 @@ def execute_arm_motion(
         )
         las = unexplained(laser_points(robot, T_world_base), scene_field)
         near = las[np.linalg.norm(las[:, :2] - T_world_base[:2, 3], axis=1) < SSM_RANGE_M]
-        rep = tracker.update(np.concatenate([cam, near]), t_cycle, q, T_world_base)
-        min_sep = min(min_sep, rep.separation_m)
+        rep = tracker.update(np.concatenate([cam, near]), t, q, T_world_base)
         live.occupied[:] = scene_field.occupied
         live.dist[:] = scene_field.dist
         objects = [c.points for c in cluster_points(cam, obstacle_params)]
         if objects:  # only supported clusters: isolated outliers are no obstacles
             live.add_points(np.concatenate(objects))
-        perception_s = time.process_time() - w0
+        return rep, time.process_time() - w0
+
+    period = 1.0 / cfg.rate_hz
+    # separation monitoring first: a person must be classified before the arm may start
+    rep = SeparationReport(float("inf"), 0.0, 1.0, protective_distance(tracker.params), 0, 0)
+    for _ in range(int(np.ceil(tracker.params.warmup_s * cfg.rate_hz)) + 1):
+        if tracker.warmed_up(robot.now()):
+            break
+        rep, compute_s = sense(robot.now())
+        robot.wait(max(period, compute_s))
+    t_start = robot.now()
+    mon = ExecutionMonitor(
+        model, trajectory, t_start, rng, T_world_root=T_world_base, field=live, config=cfg,
+        start_scale=rep.scale,
+    )  # fmt: skip
+    robot.follow_arm_trajectory(command(trajectory, mon.progress, t_start))
+    events: list[ExecutionEvent] = []
+    replans: list[float] = []
+    first_det = float("nan")
+    stops = switches = 0
+    min_sep = rep.separation_m
+    while True:
+        t_cycle = robot.now()
+        if t_cycle - t_start > max_duration_s:
+            return ExecutionResult(
+                False, f"the motion did not finish within {max_duration_s:.0f} s",
+                tuple(events), tuple(replans), first_det, stops, t_cycle - t_start, min_sep,
+                switches,
+            )  # fmt: skip
+        rep, perception_s = sense(t_cycle)
+        min_sep = min(min_sep, rep.separation_m)
         st = mon.step(t_cycle + perception_s, rep.scale)
         robot.wait(perception_s + st.compute_s)
         if st.action is not Action.CONTINUE:
             events.append(
                 ExecutionEvent(t_cycle, st.action.value, st.reason, st.replan_s, st.scale)
             )
-        if np.isfinite(st.t_collision) and np.isnan(first_det):
+        if st.path_blocked and np.isnan(first_det):
             first_det = t_cycle
         if st.action is Action.STOP:
             stops += 1

@@ -11,7 +11,9 @@ progress, is checked against the distance field updated from the latest depth fr
   starts at the anchor configuration with the anchor's path velocity (a clamped-start spline
   timed from that speed), so the switch is continuous in position and velocity; the switch
   happens only if planning (its compute time is charged to the robot clock) finished before the
-  anchor time;
+  anchor time. Slowed down by separation monitoring (scale σ < 1), the new nominal is timed at
+  full speed from the anchor velocity over σ and followed at σ, so switching at speed works
+  while slowed too; during a separation stop (σ → 0) a blocked path only tightens the brake;
 * invalid too close, planning too slow or failed → **stop** along the (still valid) near part of
   the path, before the predicted collision; while stopped, continue when the path clears, retry
   a plan every ``retry_period_s`` and give up (**fail**) after ``max_blocked_s``.
@@ -343,6 +345,7 @@ def replan(
     config: MonitorConfig | None = None,
     tau_limit: float = float("inf"),
     base: PlanningProblem | None = None,
+    scale: float = 1.0,
 ) -> ReplanResult:
     """Replan, at sim time ``t_detect``, the motion along ``nominal`` (followed through
     ``progress``) to ``q_goal`` (n,), warm-started from the rest of ``nominal``.
@@ -352,10 +355,14 @@ def replan(
     current path from when planning is done (its compute time counts) to an anchor at least
     ``plan_latency_s`` ahead, at the current speed or, if the new path cannot be entered that
     fast, slowing to a fraction of it (``SWITCH_SPEEDS``), and enters the new path there with
-    the anchor's position and velocity. The whole command is checked against the field.
-    ``base`` (optional) a problem with the same robot, scene and goal to reuse (skips packing
-    the scene again).
+    the anchor's position and velocity. The new nominal is timed at full speed and followed at
+    the speed scale ``scale`` in (0, 1] (separation monitoring): it enters with the anchor's
+    velocity over ``scale``, so the command (``scale`` × its velocity) is continuous. The whole
+    command is checked against the field. ``base`` (optional) a problem with the same robot,
+    scene and goal to reuse (skips packing the scene again).
     """
+    if not 0.0 < scale <= 1.0:
+        raise ValueError(f"replan needs a speed scale in (0, 1], got {scale}")
     w0 = time.process_time()
     mc = config if config is not None else MonitorConfig()
     cfg = mc.replan
@@ -403,7 +410,7 @@ def replan(
         if tau_a >= tau_b - 1e-3:
             continue
         qa, va = (x[0] for x in sample_many(nominal, np.array([tau_a])))
-        va = va * sig_a
+        va = va * (sig_a / scale)  # the new nominal's entry velocity (followed at ``scale``)
         keys = np.concatenate([qa[None], res.keyframes])
         if sig_a < 1e-9:
             new = time_parametrize(
@@ -415,7 +422,8 @@ def replan(
                 why = "the new path cannot be entered at the current speed"
                 continue
             new = cand
-        cmd = concat(command(nominal, p_f, t_r), t_a - t_r, new)
+        follow = new if scale == 1.0 else command(new, Progress(0.0, 0.0, scale, scale, 0.0), 0.0)
+        cmd = concat(command(nominal, p_f, t_r), t_a - t_r, follow)
         rep = check_trajectory(problem, cmd)
         if not rep.ok:
             why = f"the switch fails the check: {rep.reason}"
@@ -448,7 +456,8 @@ class MonitorStep:
     the robot clock before the command starts); ``replan_s`` the planning time when a plan was
     made (NaN otherwise); ``t_collision`` the predicted collision time (sim s, NaN if none).
     Compute times are CPU time of this process (single-threaded code: its wall time on a
-    dedicated core, unaffected by other processes on a shared machine)."""
+    dedicated core, unaffected by other processes on a shared machine). ``path_blocked``: the
+    rest of the path was found invalid this cycle (whatever was decided)."""
 
     action: Action
     reason: str = ""
@@ -459,13 +468,15 @@ class MonitorStep:
     replan_ok: bool = False
     t_collision: float = float("nan")
     scale: float = 1.0
+    path_blocked: bool = False
 
 
 class ExecutionMonitor:
     """Monitors one arm motion to ``q_goal`` along ``nominal`` (started at sim time ``t_start``).
 
     ``field`` is the live distance field (updated in place by the caller before each
-    :meth:`step`); ``obstacles`` known primitives in world.
+    :meth:`step`); ``obstacles`` known primitives in world; ``start_scale`` the speed scale
+    the motion starts with (separation monitoring; 0: it waits at the start until allowed).
     """
 
     def __init__(
@@ -479,6 +490,7 @@ class ExecutionMonitor:
         field: DistanceField | None,
         obstacles: Primitives | None = None,
         config: MonitorConfig | None = None,
+        start_scale: float = 1.0,
     ) -> None:
         self.model = model
         self.cfg = config if config is not None else MonitorConfig()
@@ -488,13 +500,15 @@ class ExecutionMonitor:
         self.obstacles = obstacles
         self.q_goal = nominal.positions[-1].copy()
         self.nominal = nominal
-        self.progress = Progress(t_start, 0.0, 1.0, 1.0, 0.0)
+        sc = float(np.clip(start_scale, 0.0, 1.0))
+        self.progress = Progress(t_start, 0.0, sc, sc, 0.0)
         self.allowed = 1.0  # speed scale allowed by separation monitoring
         self.stopped_for_path = False  # braking or at rest because the path is blocked
         self.blocked_since = float("nan")
         self.last_attempt = -np.inf
         self.hold_until = -np.inf
         self.ssm_stop_until = -np.inf
+        self._blocked = False
         self._problem = build_problem(
             model,
             nominal.positions[0],
@@ -559,6 +573,11 @@ class ExecutionMonitor:
         """One monitor cycle at sim time ``t`` (the field already holds the latest frame), with
         the speed scale allowed by separation monitoring. Commands start at ``step.start_time``
         (on the control grid, after ``compute_s``)."""
+        self._blocked = False
+        st = self._step(t, allowed_scale)
+        return replace(st, path_blocked=self._blocked) if self._blocked else st
+
+    def _step(self, t: float, allowed_scale: float) -> MonitorStep:
         w0 = time.process_time()
         self.allowed = float(np.clip(allowed_scale, 0.0, 1.0))
         if self.allowed == 0.0:  # a separation stop lasts at least ssm_stop_hold_s
@@ -591,13 +610,14 @@ class ExecutionMonitor:
                 compute_s=time.process_time() - w0,
                 scale=self.progress.sigma_target,
             )
+        self._blocked = True
         tau_hit = tau + rep.t_first_failure
         t_hit = t + rep.t_first_failure / max(sig, 1e-3) if sig > 1e-3 else float("inf")
         moving = sig > 1e-6 or self.progress.sigma_target > 1e-6
-        if moving and not self.stopped_for_path and self.allowed < 1.0:
-            # slowed down for a person: no switch at full speed, stop and plan from rest
+        if moving and not self.stopped_for_path and self.allowed == 0.0:
+            # stopping for a person anyway: brake, before the predicted collision
             ts = self._grid(t + time.process_time() - w0)
-            st = self._brake(ts, tau_hit, f"path blocked while slowed down: {rep.reason}",
+            st = self._brake(ts, tau_hit, f"path blocked during a separation stop: {rep.reason}",
                              t_collision=t_hit)  # fmt: skip
             return replace(st, compute_s=time.process_time() - w0)
         if moving and not self.stopped_for_path:
@@ -607,16 +627,17 @@ class ExecutionMonitor:
                 res = replan(
                     self.model, self.nominal, self.progress, t, self.q_goal, self.rng,
                     T_world_root=self.T_world_root, field=self.field, obstacles=self.obstacles,
-                    config=self.cfg, tau_limit=tau_free, base=self._problem,
+                    config=self.cfg, tau_limit=tau_free, base=self._problem, scale=self.allowed,
                 )  # fmt: skip
                 late = t + time.process_time() - w0 > res.t_command
                 if res.trajectory is not None and res.command is not None and not late:
                     self.nominal = res.trajectory
-                    self.progress = Progress(res.t_anchor, 0.0, 1.0, 1.0, 0.0)
+                    a = self.allowed
+                    self.progress = Progress(res.t_anchor, 0.0, a, a, 0.0)
                     self.hold_until = res.t_anchor
                     return MonitorStep(
                         Action.REPLAN, rep.reason, res.command, res.t_command,
-                        time.process_time() - w0, res.wall_s, True, t_hit, 1.0,
+                        time.process_time() - w0, res.wall_s, True, t_hit, a,
                     )  # fmt: skip
                 why = "switch not ready in time" if res.command is not None else res.reason
                 ts = self._grid(t + time.process_time() - w0)

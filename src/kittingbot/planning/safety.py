@@ -13,7 +13,14 @@ T is the measured stopping time of the arm (detection latency + braking) and C t
 allowance. The arm's speed scale is 0 when the separation predicted T ahead (the person's
 tracked approach speed times T subtracted) is at or below S, 1 beyond S + ``slow_band_m``, and
 linear between: monotonic in the separation. So the stop is initiated early enough that it has
-completed before the person reaches S.
+completed before the person reaches S. A person's separation is measured to their sensed points
+less ``body_margin_m`` (torso and arms beyond the legs the laser scanners see). A fresh tracker
+must observe for ``warmup_s`` before the arm may start (a walking person is classified by their
+motion, which takes several frames).
+
+Limitation: a person who stands still and is seen only by the laser scanners (legs at 0.2 m)
+is not told apart from a static object — telling them apart needs a map of the static scene
+at laser height (the navigation map).
 """
 
 from __future__ import annotations
@@ -43,11 +50,11 @@ class SSMParams:
 
     ``stopping_time_s`` T: from a person entering the sensed zone to the arm at rest: the
     ``min_track_frames`` frames it takes to classify a moving person (0.2 s at 15 Hz) plus the
-    braking from full speed (0.55 s measured in the twin by ``bench replanning``, which
-    reports the sum as ``stopping_time_s``), rounded up to 0.8 s. ``intrusion_m`` C: ISO 13855
-    allowance for reaching past the detection (0.2 m: a conservative value for a
-    body-detecting sensor without a reach guard; 0.85 m would be the standard's value for
-    reaching over a low barrier).
+    braking from full speed (0.39–0.49 s measured in the twin by ``bench replanning``, which
+    reports the sum as ``stopping_time_s``: 0.59 s at N = 60, 0.69 s at N = 200), rounded up
+    to 0.8 s. ``intrusion_m`` C: ISO 13855 allowance for reaching past the detection (0.2 m:
+    a conservative value for a body-detecting sensor without a reach guard; 0.85 m would be
+    the standard's value for reaching over a low barrier).
     ``slow_band_m`` width of the linear slow-down zone beyond S. ``min_scale``: scales below it
     are rounded to 0 (no crawling). Detection: ``voxel_m`` cluster voxel size, ``min_points``
     per cluster (few: a person's legs give a laser scanner about 20 returns), points below
@@ -58,6 +65,10 @@ class SSMParams:
     centre of the voxels seen over ``motion_window_s`` (occlusion does not look like motion);
     ``track_gate_m`` the largest
     centroid jump associated between frames; ``forget_s`` a track unseen this long is dropped.
+    ``body_margin_m`` is subtracted from a person's sensed separation (the torso and arms reach
+    past the legs the laser scanners see: shoulders ≈ 0.23 m from the body axis, the legs'
+    outer surface ≈ 0.17 m). ``warmup_s`` how long a fresh tracker observes before the arm may
+    start (a person walking at 0.8 m/s is classified within it).
     """
 
     stopping_time_s: float = 0.8
@@ -76,6 +87,8 @@ class SSMParams:
     motion_window_s: float = 0.5
     track_gate_m: float = 0.6
     forget_s: float = 0.5
+    body_margin_m: float = 0.1
+    warmup_s: float = 0.5
 
     def __post_init__(self) -> None:
         if self.stopping_time_s <= 0 or self.intrusion_m < 0 or self.slow_band_m <= 0:
@@ -193,18 +206,29 @@ def _full_height(points: F64, params: SSMParams) -> F64:
     return np.concatenate([points, col])
 
 
-def _is_body(c: Cluster, params: SSMParams) -> bool:
+def is_body(c: Cluster, params: SSMParams) -> bool:
+    """Whether a cluster is a standing body (tall, reaching down to the floor)."""
     return bool(c.lo[2] < params.person_foot_z_m and c.hi[2] - c.lo[2] >= params.person_height_m)
 
 
 class PersonTracker:
-    """Detects and tracks people near the robot; :meth:`update` gives the speed scale."""
+    """Detects and tracks people near the robot; :meth:`update` gives the speed scale. One
+    tracker can live across arm motions (it then needs no warm-up before the next one)."""
 
     def __init__(self, model: RobotModel, params: SSMParams | None = None) -> None:
         self.model = model
         self.params = params if params is not None else SSMParams()
         self.tracks: list[Track] = []
         self._next_id = 0
+        self.t_last = -np.inf  # sim time (s) of the last update
+        self._t_first = np.inf  # start of the current unbroken run of updates
+
+    def warmed_up(self, t: float) -> bool:
+        """Whether the tracker has observed continuously up to sim time ``t`` for at least
+        ``warmup_s`` (tracks are kept ``forget_s``): its person classification is current."""
+        return self._t_first <= t - self.params.warmup_s and (
+            t - self.t_last <= self.params.forget_s
+        )
 
     def _motion_centroid(self, history: tuple[tuple[float, NDArray[np.int64]], ...]) -> F64:
         """Centre (3,) m of the voxels a track occupied over its history window: occlusion (the
@@ -229,7 +253,7 @@ class PersonTracker:
                 d = float(np.linalg.norm(c.centroid - pred))
                 if d < best_d:
                     best, best_d = i, d
-            body = _is_body(c, prm)
+            body = is_body(c, prm)
             hist: tuple[tuple[float, NDArray[np.int64]], ...] = ((t, keys),)
             if best < 0:
                 new.append(
@@ -262,7 +286,10 @@ class PersonTracker:
         ``T_world_root`` (4, 4)."""
         prm = self.params
         clusters = cluster_points(points_world, prm)
+        if t - self.t_last > prm.forget_s:
+            self._t_first = t
         self._associate(clusters, t)
+        self.t_last = t
         people = [tr for tr in self.tracks if tr.is_person]
         S = protective_distance(prm)
         if not people:
@@ -273,7 +300,7 @@ class PersonTracker:
         for tr in people:
             pts = _full_height(tr.points, prm)
             d2 = ((pts[:, None, :] - c[None]) ** 2).sum(axis=2)
-            dist = np.sqrt(d2) - r[None]
+            dist = np.sqrt(d2) - r[None] - prm.body_margin_m
             k = np.unravel_index(int(np.argmin(dist)), dist.shape)
             d = float(max(dist[k], 0.0))
             toward = c[k[1]] - pts[k[0]]

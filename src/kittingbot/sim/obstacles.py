@@ -40,8 +40,9 @@ class Obstacle:
     ``kind``: ``"box"`` (half sizes ``size`` (3,)), ``"arm"`` (a capsule along its motion,
     radius/half length ``size[:2]``) or ``"person"`` (a standing capsule, radius/half height
     ``size[:2]``). It appears at ``t_appear`` at ``p_start`` (3,) (the centre) and moves in a
-    straight line to ``p_end`` (3,) at ``speed`` m/s (0: stays); an arm goes back to
-    ``p_start`` after ``hold_s`` s at ``p_end`` and then disappears.
+    straight line to ``p_end`` (3,) at ``speed`` m/s (0: stays); with a finite ``hold_s`` it
+    goes back to ``p_start`` after ``hold_s`` s at ``p_end`` and then disappears (an arm
+    reaching in, the worker it belongs to).
     """
 
     name: str
@@ -65,7 +66,7 @@ class Obstacle:
         t_move = L / self.speed
         if u <= t_move:
             return self.p_start + d * (u / t_move)
-        if self.kind != "arm":
+        if not np.isfinite(self.hold_s):
             return self.p_end.copy()
         u -= t_move + self.hold_s
         if u <= 0:
