@@ -82,7 +82,7 @@ from kittingbot.planning import (
 from kittingbot.planning.kinematics import track_poses
 from kittingbot.planning.monitor import warm_up_monitor
 from kittingbot.planning.robots import kit_slots_in_base, kmr_iiwa_arm
-from kittingbot.planning.safety import SSMParams, cluster_points
+from kittingbot.planning.safety import PersonTracker, SSMParams, cluster_points, is_body
 
 F64 = NDArray[np.float64]
 
@@ -233,6 +233,7 @@ class KittingSkills:
             params=NavigatorParams(local=LocalPlannerParams(latency=self.dt_nav + 0.1)),
         )
         self.field: DistanceField | None = None
+        self.tracker = PersonTracker(self.model)  # one for every arm motion: no new warm-up
         self.mem = TaskMemory()
         self.detector = DetectorParams()
 
@@ -282,8 +283,9 @@ class KittingSkills:
         lo = np.r_[mount - h, -0.1]
         hi = np.r_[mount + h, self.p.field_height]
         fld = DistanceField.around(lo, hi, self.p.field_resolution)
-        objects = [c.points for c in cluster_points(p, SSMParams(min_points=5))]
-        if objects:
+        prm = SSMParams(min_points=5)
+        objects = [c.points for c in cluster_points(p, prm) if not is_body(c, prm)]
+        if objects:  # people standing in view are not part of the known scene
             fld.add_points(np.concatenate(objects))
         step = self.p.field_resolution / 2
         X, Y = np.meshgrid(np.arange(lo[0], hi[0], step), np.arange(lo[1], hi[1], step))
@@ -322,8 +324,9 @@ class KittingSkills:
             return f"planning: {res.reason}"
         try:
             ex = execute_arm_motion(
-                self.robot, self.model, res.trajectory, self._scene(), T_wb, self.rng
-            )
+                self.robot, self.model, res.trajectory, self._scene(), T_wb, self.rng,
+                tracker=self.tracker,
+            )  # fmt: skip
         except SimulationError as e:  # the controller refused a command
             return f"execution: the arm refused the motion: {e}"
         return "" if ex.success else f"execution: {ex.reason}"
