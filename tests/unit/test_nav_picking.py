@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from kittingbot.assets.tables import TABLE_LEG_INSET_M, TABLE_LEG_RADIUS_M
 from kittingbot.config import apply_overrides, load_scenario
 from kittingbot.core.errors import InputError
 from kittingbot.navigation.docking import segments_from_boxes
@@ -14,11 +15,7 @@ from kittingbot.navigation.localization import build_likelihood_field
 from kittingbot.navigation.navigator import Navigator, points_near_base
 from kittingbot.navigation.picking import ARM_MOUNT_X_M, picking_pose, picking_poses
 from kittingbot.navigation.records import CommandMode, Footprint, Path2D
-from kittingbot.navigation.scenario_map import (
-    TABLE_LEG_INSET_M,
-    TABLE_LEG_RADIUS_M,
-    build_scenario_map,
-)
+from kittingbot.navigation.scenario_map import build_scenario_map
 from kittingbot.navigation.tracking import MovingObstacles
 
 FP = Footprint()

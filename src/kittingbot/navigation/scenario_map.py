@@ -6,9 +6,7 @@ walls and legs only, while the planning map adds each table top as a keep-out zo
 not drive under a top it cannot see). Docking matches scans against the exact features: the
 walls' inner faces as segments and the legs as circles.
 
-The leg geometry repeats the twin's table model (``kittingbot.sim.world``: legs of radius
-0.025 m centred 0.06 m inside each corner of the top); navigation may not import the twin, so the
-numbers are kept here as :data:`TABLE_LEG_RADIUS_M` and :data:`TABLE_LEG_INSET_M`.
+The leg geometry is the tables' model in :mod:`kittingbot.assets.tables`, which the twin builds.
 """
 
 from __future__ import annotations
@@ -18,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from kittingbot.assets.tables import TABLE_LEG_INSET_M, TABLE_LEG_RADIUS_M
 from kittingbot.config.schema import Scenario
 from kittingbot.navigation.docking import corner_circles, segments_from_boxes
 from kittingbot.navigation.grid import mark_boxes
@@ -25,11 +24,6 @@ from kittingbot.navigation.records import FREE, OccupancyGrid
 from kittingbot.navigation.synthetic import room_boxes
 
 F64 = NDArray[np.float64]
-
-TABLE_LEG_RADIUS_M = 0.025
-"""Radius of a table leg in m (as ``kittingbot.sim.world.TABLE_LEG_RADIUS``)."""
-TABLE_LEG_INSET_M = 0.06
-"""Distance in m of a leg's axis inside the top's corner along both table axes (as the twin)."""
 
 
 @dataclass(frozen=True)

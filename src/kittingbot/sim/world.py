@@ -27,6 +27,7 @@ from kittingbot.assets.robot import (
     PTU_JOINTS,
     ROBOT_XML,
 )
+from kittingbot.assets.tables import TABLE_LEG_INSET_M, TABLE_LEG_RADIUS_M, TABLE_TOP_THICKNESS_M
 from kittingbot.config.schema import Scenario
 from kittingbot.core.rng import make_rng, spawn
 from kittingbot.core.transforms import invert
@@ -41,8 +42,6 @@ TABLE_LEG_RGBA = (0.3, 0.3, 0.32, 1.0)
 SLEEP_TOLERANCE = 0.002  # m/s: an island whose every dof moves slower than this may sleep
 SETTLE_MAX_S = 6.0  # s: longest a pile (then all parts) is stepped to come to rest and sleep
 NEAR_CLIP_M = 0.01  # m: cameras render from 1 cm (the D405's fingertips are 8 cm away)
-TABLE_TOP_THICKNESS = 0.04  # m
-TABLE_LEG_RADIUS = 0.025  # m
 REACH_DEPTH_BELOW_RIM = 0.05  # m: a worker's hand goes this far into the container
 REACH_INSIDE_WALL = 0.08  # m: ... and this far past the inner wall nearest to them
 STAND_OFF_TABLE = 0.22  # m: a reaching worker's body centre stays this far from the table edge
@@ -147,18 +146,18 @@ def _add_tables(spec: mujoco.MjSpec, scenario: Scenario) -> None:
         body.add_geom(
             name=f"table_{table.name}_top",
             type=mujoco.mjtGeom.mjGEOM_BOX,
-            pos=[0, 0, H - TABLE_TOP_THICKNESS / 2],
-            size=[L / 2, W / 2, TABLE_TOP_THICKNESS / 2],
+            pos=[0, 0, H - TABLE_TOP_THICKNESS_M / 2],
+            size=[L / 2, W / 2, TABLE_TOP_THICKNESS_M / 2],
             rgba=list(TABLE_TOP_RGBA),
             group=0,
         )
-        leg_h = H - TABLE_TOP_THICKNESS
+        leg_h = H - TABLE_TOP_THICKNESS_M
         for i, (sx, sy) in enumerate(((1, 1), (1, -1), (-1, 1), (-1, -1))):
             body.add_geom(
                 name=f"table_{table.name}_leg{i}",
                 type=mujoco.mjtGeom.mjGEOM_CYLINDER,
-                pos=[sx * (L / 2 - 0.06), sy * (W / 2 - 0.06), leg_h / 2],
-                size=[TABLE_LEG_RADIUS, leg_h / 2, 0],
+                pos=[sx * (L / 2 - TABLE_LEG_INSET_M), sy * (W / 2 - TABLE_LEG_INSET_M), leg_h / 2],
+                size=[TABLE_LEG_RADIUS_M, leg_h / 2, 0],
                 rgba=list(TABLE_LEG_RGBA),
                 group=0,
             )
