@@ -168,11 +168,12 @@ def layout_points(scenario: Scenario, smap: ScenarioMap, step: float = LAYOUT_SP
         uv = _grid(-size / 2, size / 2, step)
         R = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
         pts.append(np.c_[uv @ R.T + c, np.full(len(uv), t.size_m[2])])
-    h_tables = max((t.size_m[2] for t in scenario.tables), default=0.0)
-    for x, y, r in smap.leg_circles:
+    legs_per_table = len(smap.leg_circles) // max(len(scenario.tables), 1)
+    for k, (x, y, r) in enumerate(smap.leg_circles):
+        h_top = scenario.tables[k // legs_per_table].size_m[2]
         ang = np.linspace(0.0, 2 * np.pi, max(int(2 * np.pi * r / step), 6), endpoint=False)
         ring = np.c_[x + r * np.cos(ang), y + r * np.sin(ang)]
-        for z in np.arange(0.0, h_tables + 1e-9, step):
+        for z in np.arange(0.0, h_top + 1e-9, step):
             pts.append(np.c_[ring, np.full(len(ring), z)])
     return np.concatenate(pts) if pts else np.zeros((0, 3))
 
