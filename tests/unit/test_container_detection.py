@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -10,6 +11,7 @@ from scipy.spatial import cKDTree
 from synthetic_rgbd import (
     KINECT_640,
     TABLE_TOP_Z,
+    BoxSpec,
     box_on_table,
     clutter,
     look_at,
@@ -45,6 +47,7 @@ from kittingbot.perception.containers import (
     refine_rim_in_plane,
     refine_rim_plane,
     resolve_wall_shift,
+    rim_see_through,
     rim_support,
     sample_rim_tuples,
     search_rim_offset,
@@ -427,3 +430,60 @@ def test_offset_search_undoes_shifts_that_nearest_edge_matching_gets_wrong():
     assert dp_fit < 0.0015
     dp0, _ = pose_error(search_rim_offset(T_true, KLT, frame, edges, PARAMS), T_true)
     assert dp0 < 0.003
+
+
+def test_lone_parallel_pairs_give_the_true_pose():
+    """With only the two long outer rim edges (and a distractor out of reach), no 3- or 4-tuple
+    exists; the lone-pair sampling lays the rim's length from the pair's ends."""
+    T_world_box = T_from_Rt(rot_z(-0.3), np.array([0.1, -0.2, 0.9]))
+    edges = transform_points(T_world_box, rim_edges(KLT).reshape(-1, 3)).reshape(8, 2, 3)
+    distract = np.array([[[1.5, 0.5, 0.9], [1.5, 0.8, 0.9]]])
+    segs = _segments_of(np.concatenate([edges[[0, 2]], distract]))
+    cam = np.array([0.0, 0.0, 2.0])
+    assert not sample_rim_tuples(segs, KLT, cam, PARAMS, np.random.default_rng(0)).tuples
+    res = sample_rim_tuples(segs, KLT, cam, PARAMS, np.random.default_rng(0), lone_pairs=True)
+    assert res.examined == ((0, 1),)
+    (tup,) = res.tuples
+    errs = [pose_error(T, T_world_box) for T in tup.Ts_world_box]
+    assert min(e[0] for e in errs) < 1e-9 and min(e[1] for e in errs) < 1e-9
+    assert all(e[1] < 1e-9 for e in errs)  # the pair fixes the orientation of every pose
+
+
+def _short_sides_hidden() -> tuple[BoxSpec, RGBDFrame]:
+    """A box whose two short rim sides are hidden under low bars (arms) across them."""
+    box = box_on_table(0.0, 0.0, 0.2)
+    T = box.T_world_top
+    c, ex, ey, up = T[:3, 3], T[:3, 0], T[:3, 1], np.array([0.0, 0.0, 0.02])
+    bars = [
+        occluder_bar(c + 0.186 * s * ex - 0.25 * ey + up, c + 0.186 * s * ex + 0.25 * ey + up, 0.07)
+        for s in (-1, 1)
+    ]
+    eye = c + np.array([0.2, -0.8, 0.9])
+    return box, make_frame([box], look_at(eye, c), np.random.default_rng(3), extra=bars)
+
+
+def test_see_through_tells_a_solid_rim_from_a_phantom():
+    """The true rim's top face is measured on it (or nearer, under the bars); a rectangle shifted
+    by half the box length has half its rim over the box's inside and the table."""
+    box, frame = _short_sides_hidden()
+    T = box.T_world_top
+    shifted = T @ T_from_Rt(np.eye(3), np.array([0.2, 0.0, 0.0]))
+    assert rim_see_through(T, KLT, frame, PARAMS) < 0.05
+    assert rim_see_through(shifted, KLT, frame, PARAMS) > 0.5 > PARAMS.max_see_through
+
+
+def test_fallback_on_lone_pairs_finds_a_box_with_hidden_short_sides():
+    box, frame = _short_sides_hidden()
+    res = detect_containers(frame, [KLT], PARAMS, np.random.default_rng(0))
+    assert res.ok, res.no_detection
+    T_box_det = invert(box.T_world_top) @ res.detections[0].T_world_box
+    dp, dr = pose_error(res.detections[0].T_world_box, box.T_world_top)
+    print(f"short sides hidden: {1000 * dp:.2f} mm ({1000 * T_box_det[0, 3]:.1f} mm along x)")
+    # Across the pair and in orientation as precise as with the whole rim; along it, within the
+    # hidden stretch (the bars leave no edge across x).
+    assert abs(T_box_det[1, 3]) < 0.003 and abs(T_box_det[2, 3]) < 0.003
+    assert dr < np.deg2rad(0.5) and abs(T_box_det[0, 3]) < 0.04
+    without = detect_containers(
+        frame, [KLT], replace(PARAMS, max_tuples_2=0), np.random.default_rng(0)
+    )
+    assert not without.ok

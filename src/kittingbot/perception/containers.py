@@ -24,7 +24,9 @@ Stages (each a function of its own):
    hidden, three segments (a parallel pair and one perpendicular edge, a "U") are sampled too,
    in a random order that favours long segments; any 3-subset of a 4-tuple that fitted the model
    counts as examined. Each tuple gives one to four initial poses (which rectangle, outer or
-   inner, each edge belongs to).
+   inner, each edge belongs to). Beyond the paper, when no 3- or 4-tuple gives a detection (at
+   about 2 m the short rim edges often blur into nothing), the longest parallel pairs alone are
+   tried: across the pair as before, along it the rim's length laid from the pair's ends.
 5. Registration: the initial poses are scored by the confidence c = |C| / |P| (model points with
    an edge point within ε_d, P sampled once per model), the best few are refined by
    point-to-point ICP of the tuple's inliers against the rim (its closest point in closed form,
@@ -42,7 +44,9 @@ Stages (each a function of its own):
    to the occlusion and a worker's arm would hide it. Also beyond the paper, a detection needs
    support on both the outer and the inner rim (:func:`rim_support`), so that a closed box of the
    container's outer size is not taken for it, and ``min_in_image`` of its rim inside the image,
-   so that a smaller box cut by the image border is not taken for a part of it.
+   so that a smaller box cut by the image border is not taken for a part of it, and at most
+   ``max_see_through`` of its rim's top face seen through (:func:`rim_see_through`), so that a
+   rectangle of edges of two neighbouring boxes is not taken for a rim.
 
 The rim is symmetric under a 180° turn about z: the reported ``T_world_box`` has z towards the
 camera (up for a box seen from above) and x chosen with a non-negative world-x component (world
@@ -106,14 +110,15 @@ class DetectorParams:
     tolerance on the distance between parallel rim edges. ``plane_tol``: segments of a tuple lie
     this close to one plane. ``extent_tol``: segment ends may pass the rim corners by this much.
     ``max_tuples``/``max_draws``: 4-tuples examined / pair combinations drawn per model;
-    ``max_tuples_3``: 3-tuples examined after them. ``max_refined``: initial poses per model
-    refined by ICP, at most ``refined_per_place`` near one place, none with a quick score below
-    ``min_prescore``. ``model_spacing``: model point spacing. ``icp_max_dist``: ICP match radius
-    (first, last iteration), ``icp_iterations`` at most. ``eps_confidence``: ε_d of the
-    confidence. ``min_confidence``: detections below are not reported; ``max_final`` candidates
-    with at least ``min_refine_confidence`` are refined before that test. ``refine_radius``: edge
-    points this close to the rim join the final ICP (at most about 2 × ``max_refine_points`` of
-    them, ``refine_iterations``). ``plane_band``/``plane_margin``: depth points of the rim's top
+    ``max_tuples_3``: 3-tuples examined after them, ``max_tuples_2``: lone parallel pairs in the
+    fallback. ``max_refined``: initial poses per model refined by ICP, at most
+    ``refined_per_place`` near one place, none with a quick score below ``min_prescore``.
+    ``model_spacing``: model point spacing. ``icp_max_dist``: ICP match radius (first, last
+    iteration), ``icp_iterations`` at most. ``eps_confidence``: ε_d of the confidence.
+    ``min_confidence``: detections below are not reported; ``max_final`` candidates with at
+    least ``min_refine_confidence`` are refined before that test. ``refine_radius``: edge points
+    this close to the rim join the final ICP (at most about 2 × ``max_refine_points`` of them,
+    ``refine_iterations``). ``plane_band``/``plane_margin``: depth points of the rim's top
     face used by :func:`refine_rim_plane`, on every ``plane_stride``-th pixel and row.
     ``offset_range``/``offset_step``/``offset_tol``: shifts searched by
     :func:`search_rim_offset` and its match distance. ``min_edge_points``: fewer edge points in
@@ -124,8 +129,10 @@ class DetectorParams:
     this confidence on the outer and on the inner rim rectangle separately (:func:`rim_support`).
     ``min_in_image``: a detection needs this share of its rim inside the image (a box cut by the
     image border leaves its size unchecked: a smaller box there fits the visible part).
-    ``rim_depth_tol``/``rim_iterations``: the in-plane fit of the colour edges
-    (:func:`refine_rim_in_plane`).
+    ``max_see_through``: a detection may have at most this share of its rim's top face seen
+    through (:func:`rim_see_through`; true rims of seeds 7 and 11 stay below 0.16, phantoms of
+    two boxes' edges above 0.24). ``rim_depth_tol``/``rim_iterations``: the in-plane fit of the
+    colour edges (:func:`refine_rim_in_plane`).
 
     Tuned on twin renders (noisy PTSS frames at 1–2 m, suite seeds 7 and 11, apart from the
     benchmark's 0): Canny 20/60 instead of the edge module's 30/90 and ``min_confidence`` 0.5
@@ -143,6 +150,7 @@ class DetectorParams:
     extent_tol: float = 0.06
     max_tuples: int = 150
     max_tuples_3: int = 60
+    max_tuples_2: int = 20
     max_draws: int = 3000
     max_refined: int = 4
     refined_per_place: int = 2
@@ -166,6 +174,7 @@ class DetectorParams:
     min_visible: float = 0.6
     min_in_image: float = 0.9
     min_rim_support: float = 0.4
+    max_see_through: float = 0.2
     rim_depth_tol: float = 0.03
     rim_iterations: int = 3
     offset_range: float = 0.03
@@ -369,14 +378,17 @@ def sample_rim_tuples(
     cam_world: F64,
     params: DetectorParams,
     rng: np.random.Generator,
+    lone_pairs: bool = False,
 ) -> TupleSampling:
     """Random tuples of rim segments compatible with ``model`` (see the module docstring).
 
     ``cam_world`` (3,): camera position, to orient the rim normal. No tuple (as a set of segment
-    indices) is examined twice.
+    indices) is examined twice. With ``lone_pairs``, only parallel pairs of rim edges are
+    examined, longest first, at most ``max_tuples_2`` (the detector's fallback when no 3- or
+    4-tuple gave a detection).
     """
     n = len(segments)
-    if n < 3:
+    if n < (2 if lone_pairs else 3):
         return TupleSampling((), (), 0)
     D = np.array([s.direction for s in segments])
     C = np.array([s.centre for s in segments])
@@ -403,6 +415,8 @@ def sample_rim_tuples(
 
     along_x = pairs(rim_spacings_y(model), model.outer_length)  # edges along x, across y
     along_y = pairs(rim_spacings_x(model), model.outer_width)
+    if lone_pairs:
+        return _lone_pair_tuples(along_x, along_y, lengths, C, D, E, model, cam_world, params)
     perp = dots < sin_perp
     examined: list[tuple[int, ...]] = []
     seen: set[tuple[int, ...]] = set()
@@ -476,6 +490,75 @@ def sample_rim_tuples(
             continue
         consider(key, sx, sy)
     return TupleSampling(tuple(found), tuple(examined), dup)
+
+
+def _lone_pair_tuples(
+    along_x: list[tuple[int, int]],
+    along_y: list[tuple[int, int]],
+    lengths: F64,
+    C: F64,
+    D: F64,
+    E: F64,
+    model: ContainerModel,
+    cam_world: F64,
+    params: DetectorParams,
+) -> TupleSampling:
+    """Parallel pairs alone as tuples (both rim edges across them hidden or lost in the noise, as
+    at 2 m where the short rim edges blur), the ``max_tuples_2`` longest pairs."""
+    lone = [(p, True) for p in along_x] + [(p, False) for p in along_y]
+    lone.sort(key=lambda pe: -float(lengths[list(pe[0])].sum()))
+    found: list[RimTuple] = []
+    examined: list[tuple[int, ...]] = []
+    for pair, is_x in lone[: params.max_tuples_2]:
+        examined.append(pair)
+        Ts = _pair_poses(pair, is_x, C, D, E, model, cam_world, params)
+        if Ts.shape[0]:
+            found.append(RimTuple(segments=pair, Ts_world_box=Ts))
+    return TupleSampling(tuple(found), tuple(examined), 0)
+
+
+def _pair_poses(
+    pair: tuple[int, int],
+    along_x: bool,
+    C: F64,
+    D: F64,
+    E: F64,
+    model: ContainerModel,
+    cam_world: F64,
+    params: DetectorParams,
+) -> F64:
+    """Initial ``Ts_world_box`` (k, 4, 4) of a lone parallel pair of rim edges along the box's
+    x (``along_x``) or y axis: across it as in :func:`_initial_poses`; along it, the rim's outer
+    or inner edge length laid from either end of the pair's segments (so up to 4 × 2 poses).
+    C, D (n, 3): segment centres and directions; E (n, 2, 3): ends."""
+    a, b = pair
+    d = D[a] + D[b] * np.sign(D[b] @ D[a])
+    d /= np.linalg.norm(d)
+    o = 0.5 * (C[a] + C[b])
+    w = C[b] - C[a]
+    w -= (w @ d) * d
+    span = float(np.linalg.norm(w))
+    if along_x:
+        R = _frame(d, w, cam_world - o)
+        spacings, lengths = rim_spacings_y(model), (model.outer_length, model.inner_length)
+    else:
+        R = _frame(w, d, cam_world - o)
+        spacings, lengths = rim_spacings_x(model), (model.outer_width, model.inner_width)
+    k_along, k_across = (0, 1) if along_x else (1, 0)
+    across = _offsets(span, spacings, params.spacing_tol)
+    sgn = float(np.sign((C[b] - C[a]) @ R[:, k_across])) or 1.0
+    t = (E[[a, b]].reshape(-1, 3) - o) @ R[:, k_along]
+    starts = sorted(
+        {round(float(x), 4) for L in lengths for x in (t.max() - L / 2, t.min() + L / 2)}
+    )
+    out = []
+    for x in starts:
+        for y in across:
+            T = np.eye(4)
+            T[:3, :3] = R
+            T[:3, 3] = o + x * R[:, k_along] + sgn * y * R[:, k_across]
+            out.append(T)
+    return np.array(out) if out else np.zeros((0, 4, 4))
 
 
 def _initial_poses(
@@ -876,12 +959,12 @@ def _cast_on_rim_plane(T_world_box: F64, frame: RGBDFrame, uv: F64) -> F64:
     return o[None, :2] + t[ok, None] * d[ok, :2]
 
 
-def _rim_top_support(
+def _depth_residuals(
     T_world_box: F64, frame: RGBDFrame, p_box: F64, params: DetectorParams
-) -> NDArray[np.bool_]:
-    """Which points ``p_box`` (m, 3) of the box frame are measured where they are (m,) bool: in
-    the image, with a measured depth within ``plane_band`` + 0.004 z² (m, about 3 σ_z of the
-    PTSS) of their own depth z."""
+) -> tuple[F64, F64]:
+    """Measured minus own depth (m,) of points ``p_box`` (m, 3) of the box frame (NaN outside
+    the image or without a measurement) and its tolerance ``plane_band`` + 0.004 z² (m, about
+    3 σ_z of the PTSS at the point's depth z)."""
     info = frame.info
     pc = transform_points(invert(frame.T_world_cam) @ T_world_box, p_box)
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -890,8 +973,45 @@ def _rim_top_support(
     inside = (pc[:, 2] > 0) & (u >= 0) & (u < info.width) & (v >= 0) & (v < info.height)
     z = np.full(p_box.shape[0], np.nan)
     z[inside] = frame.depth[v[inside].astype(int), u[inside].astype(int)]
+    return z - pc[:, 2], params.plane_band + 0.004 * pc[:, 2] ** 2
+
+
+def _rim_top_support(
+    T_world_box: F64, frame: RGBDFrame, p_box: F64, params: DetectorParams
+) -> NDArray[np.bool_]:
+    """Which points ``p_box`` (m, 3) of the box frame are measured where they are (m,) bool: in
+    the image, with a measured depth within the tolerance of :func:`_depth_residuals`."""
+    dz, tol = _depth_residuals(T_world_box, frame, p_box, params)
     with np.errstate(invalid="ignore"):
-        return np.abs(z - pc[:, 2]) < params.plane_band + 0.004 * pc[:, 2] ** 2
+        return np.abs(dz) < tol
+
+
+def rim_see_through(
+    T_world_box: F64, model: ContainerModel, frame: RGBDFrame, params: DetectorParams
+) -> float:
+    """Share of the points on the middle line of the rim's top face (40 per side) that the
+    camera sees through: measured farther than the face by more than the noise tolerance.
+
+    Beyond the paper: a real rim is solid all around, so its top face is measured where it is or
+    hidden behind something nearer (an arm), never seen through. A phantom rectangle made of the
+    edges of two neighbouring boxes has parts of its "rim" over a box's inside or the gap between
+    the boxes, where the depth lies far below it.
+    """
+    hx = 0.25 * (model.outer_length + model.inner_length)
+    hy = 0.25 * (model.outer_width + model.inner_width)
+    s = np.linspace(-1.0, 1.0, 40)
+    one = np.ones_like(s)
+    xy = np.concatenate(
+        [
+            np.column_stack([s * hx, hy * one]),
+            np.column_stack([s * hx, -hy * one]),
+            np.column_stack([hx * one, s * hy]),
+            np.column_stack([-hx * one, s * hy]),
+        ]
+    )
+    dz, tol = _depth_residuals(T_world_box, frame, np.column_stack([xy, np.zeros(len(xy))]), params)
+    with np.errstate(invalid="ignore"):
+        return float(np.mean(dz > tol))
 
 
 def search_rim_offset(
@@ -1109,6 +1229,7 @@ def detect_containers(
     t_tuples = 0.0
     connected = connected_segments(points_fit, lines, seg_params)
     listed: set[int] = set()
+    pools: list[tuple[ContainerModel, Sequence[LineSegment], ModelCloud]] = []
     for model in fitting:
         segs = filter_by_length(
             connected,
@@ -1123,6 +1244,7 @@ def detect_containers(
         n_tuples += len(sampling.examined)
         cloud = model_cloud(model, params.model_spacing)
         candidates += register_candidates(sampling.tuples, segs, points, cloud, evidence, params)
+        pools.append((model, segs, cloud))
     times_partial = dict(edges=t_edges - t0, lines=t_lines - t_edges, tuples=t_tuples)
     if not all_segments:
         return _empty(
@@ -1134,6 +1256,25 @@ def detect_containers(
             t0,
             times_partial,
         )
+    final = _final_detections(candidates, frame, edges, evidence, params)
+    if not final.detections:
+        # Fallback: lone parallel pairs of rim edges (see sample_rim_tuples).
+        fallback: list[_Candidate] = []
+        for model, pool, cloud in pools:
+            ts = time.perf_counter()
+            sampling = sample_rim_tuples(pool, model, cam, params, rng, lone_pairs=True)
+            t_tuples += time.perf_counter() - ts
+            n_tuples += len(sampling.examined)
+            fallback += register_candidates(sampling.tuples, pool, points, cloud, evidence, params)
+        times_partial["tuples"] = t_tuples
+        candidates += fallback
+        if fallback:
+            second = _final_detections(fallback, frame, edges, evidence, params)
+            final = _FinalStage(
+                second.detections,
+                max(final.best_low, second.best_low),
+                final.n_rejected + second.n_rejected,
+            )
     if not candidates:
         return _empty(
             NoDetectionReason.NO_CANDIDATES,
@@ -1144,13 +1285,67 @@ def detect_containers(
             t0,
             times_partial,
         )
+    t_end = time.perf_counter()
+    times = StageTimes(
+        edges=t_edges - t0,
+        lines=t_lines - t_edges,
+        tuples=t_tuples,
+        registration=t_end - t_lines - t_tuples,
+        total=t_end - t0,
+    )
+    if not final.detections:
+        rejected = (
+            f"; {final.n_rejected} confident candidate(s) failed the rim checks"
+            if final.n_rejected
+            else ""
+        )
+        return ContainerDetectionResult(
+            (),
+            NoDetection(
+                NoDetectionReason.LOW_CONFIDENCE,
+                f"best confidence {final.best_low:.2f} is below {params.min_confidence:.2f}"
+                f"{rejected}.",
+            ),
+            edges,
+            tuple(all_segments),
+            n_tuples,
+            times,
+        )
+    dets = final.detections
+    order = np.argsort([-d.confidence for d in dets], kind="stable")
+    return ContainerDetectionResult(
+        tuple(dets[i] for i in order), None, edges, tuple(all_segments), n_tuples, times
+    )
 
+
+@dataclass(frozen=True)
+class _FinalStage:
+    """Detections of :func:`_final_detections`; ``best_low`` the best confidence below
+    ``min_confidence``, ``n_rejected`` confident candidates that failed a rim check."""
+
+    detections: tuple[ContainerDetection, ...]
+    best_low: float
+    n_rejected: int
+
+
+def _final_detections(
+    candidates: Sequence[_Candidate],
+    frame: RGBDFrame,
+    edges: EdgePoints,
+    evidence: Evidence,
+    params: DetectorParams,
+) -> _FinalStage:
+    """Final refinement and checks of the best ``max_final`` candidates (module docstring)."""
     detections: list[ContainerDetection] = []
     widths: list[float] = []
-    best_conf = max(c.confidence for c in candidates)
+    best_low = 0.0
+    n_rejected = 0
     n_final = 0
     for cand in sorted(candidates, key=lambda c: -c.confidence):
-        if cand.confidence < params.min_refine_confidence or n_final >= params.max_final:
+        if n_final >= params.max_final:
+            break
+        if cand.confidence < params.min_refine_confidence:
+            best_low = max(best_low, cand.confidence)
             break
         centre = cand.T_world_box[:3, 3]
         if any(
@@ -1167,12 +1362,15 @@ def detect_containers(
         T = search_rim_offset(T, cand.model, frame, edges, params)
         T, _ = refine_rim_in_plane(T, cand.model, frame, edges, params)
         conf = confidence(T, cloud, evidence)
-        best_conf = max(best_conf, conf)
+        if conf < params.min_confidence:
+            best_low = max(best_low, conf)
+            continue
         if (
-            conf < params.min_confidence
-            or rim_support(T, cloud, evidence) < params.min_rim_support
+            rim_support(T, cloud, evidence) < params.min_rim_support
             or in_image_share(T, cloud, frame) < params.min_in_image
+            or rim_see_through(T, cand.model, frame, params) > params.max_see_through
         ):
+            n_rejected += 1
             continue
         detections.append(
             ContainerDetection(
@@ -1185,30 +1383,7 @@ def detect_containers(
             )
         )
         widths.append(cand.model.outer_width)
-    t_end = time.perf_counter()
-    times = StageTimes(
-        edges=t_edges - t0,
-        lines=t_lines - t_edges,
-        tuples=t_tuples,
-        registration=t_end - t_lines - t_tuples,
-        total=t_end - t0,
-    )
-    if not detections:
-        return ContainerDetectionResult(
-            (),
-            NoDetection(
-                NoDetectionReason.LOW_CONFIDENCE,
-                f"best confidence {best_conf:.2f} is below {params.min_confidence:.2f}.",
-            ),
-            edges,
-            tuple(all_segments),
-            n_tuples,
-            times,
-        )
-    order = np.argsort([-d.confidence for d in detections], kind="stable")
-    return ContainerDetectionResult(
-        tuple(detections[i] for i in order), None, edges, tuple(all_segments), n_tuples, times
-    )
+    return _FinalStage(tuple(detections), best_low, n_rejected)
 
 
 def _empty(
