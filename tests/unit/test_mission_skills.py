@@ -83,3 +83,32 @@ def test_straight_moves_stay_in_the_joint_limits_when_an_encoder_reads_beyond() 
     np.testing.assert_allclose(
         fk_tip(m, traj.positions[-1], skills.T_world_base()), T_goal, atol=1e-3
     )
+
+
+def test_a_held_motion_that_starts_tilted_first_turns_the_part_upright() -> None:
+    """Regression: after a replan that did not keep the upright constraint, every held motion
+    failed at once (start outside the path constraint) and the part was never placed."""
+    from kittingbot.core.rng import make_rng
+    from kittingbot.execution.fake_robot import FakeRobot
+    from kittingbot.mission.skills import KittingSkills
+    from kittingbot.planning import PoseGoal, fk_tip
+
+    robot = FakeRobot(q_arm=np.radians([10.0, 40.0, 0.0, -80.0, 0.0, 20.0, 0.0]))
+    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0))
+    assert skills._tilt() > skills.p.upright_max_angle
+    T_up = skills._upright_here()
+    T_now = fk_tip(skills.model, robot.arm_state().position, skills.T_world_base())
+    np.testing.assert_allclose(T_up[:3, 3], T_now[:3, 3])
+    np.testing.assert_allclose(T_up[:3, 2], [0.0, 0.0, -1.0])
+    np.testing.assert_allclose(T_up[:3, :3] @ T_up[:3, :3].T, np.eye(3), atol=1e-12)
+    assert np.linalg.det(T_up[:3, :3]) > 0
+    calls: list[bool] = []
+    held_move = skills._move_arm
+
+    def record(goal: PoseGoal, held: bool = False) -> str:
+        calls.append(held)
+        return "blocked" if not held else held_move(goal, held)
+
+    skills._move_arm = record  # type: ignore[method-assign]
+    assert skills._move_arm(PoseGoal(T_up), held=True) == "turning the part upright: blocked"
+    assert calls == [True, False]

@@ -302,9 +302,16 @@ class KittingSkills:
         return self.field
 
     def _move_arm(self, goal: JointGoal | PoseGoal, held: bool = False) -> str:
-        """Plan (SMTO) and execute (monitored) an arm motion; "" or why it failed."""
+        """Plan (SMTO) and execute (monitored) an arm motion; "" or why it failed. Holding a
+        part, the tool stays within ``upright_max_angle`` of straight down; a motion that
+        starts tilted further (a replan around an obstacle does not keep the constraint) first
+        turns the tool upright where it is."""
         T_wb = self.T_world_base()
         kw: dict[str, object] = {}
+        if held and self._tilt() > self.p.upright_max_angle:
+            why = self._move_arm(PoseGoal(self._upright_here()))
+            if why:
+                return f"turning the part upright: {why}"
         if held:
             kw = {
                 "constraint": _down_axis_constraint(self.p.upright_max_angle),
@@ -331,6 +338,22 @@ class KittingSkills:
         except SimulationError as e:  # the controller refused a command
             return f"execution: the arm refused the motion: {e}"
         return "" if ex.success else f"execution: {ex.reason}"
+
+    def _tilt(self) -> float:
+        """Angle (rad) of the tool axis from straight down."""
+        z = fk_tip(self.model, self._q(), self.T_world_base())[:3, 2]
+        return float(np.arccos(np.clip(-z[2], -1.0, 1.0)))
+
+    def _upright_here(self) -> F64:
+        """The TCP pose at the current position with the tool straight down, its heading
+        kept."""
+        T = fk_tip(self.model, self._q(), self.T_world_base())
+        x = np.r_[T[:2, 0], 0.0]
+        x = x / np.linalg.norm(x) if np.linalg.norm(x) > 1e-6 else np.array([1.0, 0.0, 0.0])
+        z = np.array([0.0, 0.0, -1.0])
+        T_up = np.eye(4)
+        T_up[:3, 0], T_up[:3, 1], T_up[:3, 2], T_up[:3, 3] = x, np.cross(z, x), z, T[:3, 3]
+        return T_up
 
     def _move_linear(self, T_world_goal: F64, steps: int = 12) -> str:
         """Move the TCP along a straight line to ``T_world_goal`` (4, 4) with fixed orientation

@@ -168,7 +168,7 @@ def _config_ok(problem: PlanningProblem, ev: _Evaluator, q: F64) -> tuple[bool, 
                 False,
                 float(clear[0]),
                 (
-                    f"violates the path constraint (angle excess "
+                    f"outside the path constraint (angle excess "
                     f"{ang[0]:.3f} rad, box distance {dist[0]:.3f} m)"
                 ),
             )
