@@ -37,7 +37,7 @@ def table(result: dict[str, object]) -> str:
 
 def _replacer(body: str) -> Callable[[re.Match[str]], str]:
     def sub(m: re.Match[str]) -> str:
-        return m.group(1) + body + m.group(2)
+        return f"{m.group(1)}\n{body}\n{m.group(2)}"
 
     return sub
 
@@ -50,7 +50,7 @@ def update_readme(readme: Path, results_dir: Path) -> list[str]:
         result = json.loads(path.read_text())
         suite = str(result.get("suite", path.stem))
         pattern = re.compile(
-            rf"(<!-- results:{re.escape(suite)} -->\n).*?(\n<!-- /results:{re.escape(suite)} -->)",
+            rf"(<!-- results:{re.escape(suite)} -->)\n.*?\n?(<!-- /results:{re.escape(suite)} -->)",
             re.S,
         )
         rendered = table(result)
