@@ -87,6 +87,15 @@ def test_wrong_variant_is_returned_and_the_container_reobserved() -> None:
     assert transition(plan, ms, Outcome.OK).state is State.OBSERVE_CONTENT
 
 
+def test_a_part_lost_on_the_way_to_the_kit_is_picked_again() -> None:
+    """Regression: a part dropped while carried was released over the kit and reported kitted;
+    placing now reports it lost and the task picks again from the container."""
+    plan = two_tasks()
+    ms = transition(plan, MissionState(State.PLACE), Outcome.PART_LOST, "closed on nothing")
+    assert ms.state is State.OBSERVE_CONTENT and ms.used("grasp") == 1
+    assert transition(plan, MissionState(State.PLACE), Outcome.FAILED).state is State.PLACE
+
+
 def test_terminal_states_are_never_left() -> None:
     plan = two_tasks()
     for state, outcome in itertools.product(TERMINAL, Outcome):

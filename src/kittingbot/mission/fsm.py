@@ -2,7 +2,8 @@
 
 Per task the robot goes NAVIGATE → LOCATE_CONTAINER → OBSERVE_CONTENT → PICK → VERIFY_GRASP →
 RECOGNIZE → PLACE; after the last task DELIVER → DONE. A failed step is retried within its
-budget (re-observe after a lost grasp or a wrong variant, replan after a blocked path); when
+budget (re-observe after a lost grasp, a part lost on the way or a wrong variant, replan after a
+blocked path); when
 the budget is spent the task is handed to a worker (collaborative kitting) or the mission fails.
 DONE and FAILED are terminal: no event leaves them.
 """
@@ -41,6 +42,7 @@ class Outcome(Enum):
     FAILED = "failed"
     WRONG_VARIANT = "wrong_variant"
     NOTHING_LEFT = "nothing_left"
+    PART_LOST = "part_lost"
 
 
 # The step that follows a successful one.
@@ -140,7 +142,10 @@ def transition(
         return _give_up(plan, ms, reason or "nothing left to pick")
     if outcome is Outcome.WRONG_VARIANT and s is State.RECOGNIZE:
         return replace(ms, state=State.RETURN_PART, reason=reason or "wrong variant in the gripper")
-    retry_state, budget = _RETRY[s]
+    # a part lost on the way (gripper closed on nothing): pick again from the container
+    retry_state, budget = (
+        (State.OBSERVE_CONTENT, "grasp") if outcome is Outcome.PART_LOST else _RETRY[s]
+    )
     used = ms.used(budget) + 1
     if used >= _budget(plan, budget):
         return _give_up(plan, ms, f"{s.value}: {reason or 'failed'} ({used} attempts)")

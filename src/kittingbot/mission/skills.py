@@ -601,6 +601,11 @@ class KittingSkills:
             why = f"lowering: {why}"
         if why:
             return StepResult(Outcome.FAILED, why)
+        w = robot.gripper_state().width
+        if w < self.p.min_held_width:  # the fingers closed on nothing: dropped on the way
+            return StepResult(
+                Outcome.PART_LOST, f"the part was lost on the way (opening {w * 1e3:.1f} mm)"
+            )
         self._gripper(self._open_width(), self.p.open_s)
         T_up = T_down.copy()
         T_up[2, 3] += self.p.retreat
