@@ -64,3 +64,19 @@ def test_tracker_kept_across_motions_needs_no_second_warm_up(setup):
     np.testing.assert_allclose(robot.arm_state().position, Q0, atol=1e-6)
     # no warm-up: the motion ends within its duration plus the last cycle's period
     assert robot.now() - t0 < back.duration + 0.2
+
+
+def test_known_scene_keeps_objects_and_the_floor_but_not_people_or_outliers() -> None:
+    from kittingbot.execution.arm_executor import known_scene
+
+    rng = np.random.default_rng(0)
+    box = rng.uniform([0.9, -0.1, 0.7], [1.1, 0.1, 0.9], (400, 3))  # clutter on a table
+    person = rng.uniform([0.9, 0.9, 0.0], [1.1, 1.1, 1.7], (800, 3))  # a standing body
+    stray = np.array([[0.0, -1.0, 1.5]])  # one flying pixel
+    field = known_scene(np.concatenate([box, person, stray]), np.array([-1.5, -1.5, -0.1]),
+                        np.array([1.5, 1.5, 2.2]), 0.04)  # fmt: skip
+    d, _ = field.query(
+        np.array([[1.0, 0.0, 0.8], [1.0, 1.0, 1.0], [0.0, -1.0, 1.5], [0.5, -1.2, 0.0]])
+    )
+    assert d[0] < 0.03 and d[3] < 0.03  # the box and the floor are known
+    assert d[1] > 0.2 and d[2] > 0.2  # the person and the outlier are not

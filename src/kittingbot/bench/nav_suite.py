@@ -37,7 +37,6 @@ import numpy as np
 from numpy.typing import NDArray
 from rich.console import Console
 
-from kittingbot.assets.robot import BASE_LIMITS
 from kittingbot.bench.results import SuiteResult, summary
 from kittingbot.config import apply_overrides, load_scenario
 from kittingbot.config.schema import Scenario
@@ -46,7 +45,6 @@ from kittingbot.core.rng import make_rng, spawn
 from kittingbot.core.transforms import wrap_angle
 from kittingbot.navigation import (
     LocalPlannerParams,
-    MotionLimits,
     Navigator,
     NavigatorParams,
     NavState,
@@ -56,6 +54,7 @@ from kittingbot.navigation import (
     staging_pose,
 )
 from kittingbot.navigation.picking import PickingPose, picking_poses
+from kittingbot.navigation.records import KMR_LIMITS
 from kittingbot.navigation.scenario_map import ScenarioMap, build_scenario_map
 from kittingbot.sim.simulation import Simulation
 from kittingbot.sim.world import build_world
@@ -71,12 +70,6 @@ START_SIGMA_YAW_RAD = float(np.deg2rad(1.0))
 TUCK_ARM_DEG = (170.0, 0.0, 0.0, -90.0, 0.0, 90.0, 0.0)
 """Arm while driving: the home pose turned about A1 so that the forearm and gripper lie over the
 base (inside the footprint, clear of the sensor pole)."""
-LIMITS = MotionLimits(
-    v_max=BASE_LIMITS.max_speed,
-    a_max=BASE_LIMITS.max_accel,
-    w_max=BASE_LIMITS.max_yaw_rate,
-    alpha_max=BASE_LIMITS.max_yaw_accel,
-)
 LAYOUTS = ("showcase", "compact", "showcase_moved", "compact_moved")
 GAVE_WAY_S = 0.5
 
@@ -135,7 +128,7 @@ def optimal_s(ep: Episode, accel: bool = False) -> float:
     """Lower bound (s) of the travel time: the shortest path length at the top speed or the
     turn at the top yaw rate, whichever takes longer (with ``accel``: each from rest to rest
     within the acceleration limits)."""
-    lim = LIMITS
+    lim = KMR_LIMITS
     if accel:
         return max(
             _trapezoid_s(ep.shortest_m, lim.v_max, lim.a_max),
@@ -261,7 +254,7 @@ def run_episode(
         cov,
         segments_world=smap.wall_segments,
         circles_world=smap.leg_circles,
-        limits=LIMITS,
+        limits=KMR_LIMITS,
         planning_grid=smap.planning_grid,
         params=params,
     )
@@ -424,7 +417,11 @@ def run(n: int | None, seed: int, console: Console) -> SuiteResult:
         "time_ratio_to_optimal_median": summary(ratio)["median"],
         "time_ratio_to_accel_limited_median": summary(trap)["median"],
         "time_ratio_translation_only_median": summary(
-            [e.travel_s / (e.shortest_m / LIMITS.v_max) for e in ok if np.isfinite(e.shortest_m)]
+            [
+                e.travel_s / (e.shortest_m / KMR_LIMITS.v_max)
+                for e in ok
+                if np.isfinite(e.shortest_m)
+            ]
         )["median"],
         "time_ratio_bound_median": summary(
             [optimal_s(e, accel=True) / optimal_s(e) for e in ok if np.isfinite(e.shortest_m)]

@@ -49,6 +49,7 @@ from kittingbot.execution.arm_executor import (
     ExecutionResult,
     depth_points,
     execute_arm_motion,
+    known_scene,
     look_at,
 )
 from kittingbot.execution.sim_robot import SimRobot
@@ -72,7 +73,7 @@ from kittingbot.planning.monitor import (
     warm_up_monitor,
 )
 from kittingbot.planning.robots import kmr_iiwa_arm
-from kittingbot.planning.safety import SSMParams, cluster_points, is_body, protective_distance
+from kittingbot.planning.safety import SSMParams, protective_distance
 from kittingbot.sim.obstacles import Obstacle, ObstacleDriver, build_world_with_obstacles
 from kittingbot.sim.simulation import SimState, Simulation
 from kittingbot.sim.world import World
@@ -270,19 +271,9 @@ def scene_field(ctx: Context) -> DistanceField:
     T = ctx.sim.T_world_base()
     lo = np.r_[T[:2, 3] - FIELD_HALF, 0.0]
     hi = np.r_[T[:2, 3] + FIELD_HALF, 2.2]
-    field = DistanceField.around(lo, hi, FIELD_RESOLUTION)
     q = ctx.robot.arm_state().position
     pts = remove_robot_points(ctx.model, q, T, depth_points(ctx.robot), ROBOT_PADDING_M)
-    prm = SSMParams(min_points=5)
-    objects = [c.points for c in cluster_points(pts, prm) if not is_body(c, prm)]
-    if objects:  # people standing in view are not part of the known scene
-        field.add_points(np.concatenate(objects))
-    # the floor is known (the twin's room): it is seen only where not hidden
-    g = np.arange(lo[0], hi[0], FIELD_RESOLUTION / 2)
-    h = np.arange(lo[1], hi[1], FIELD_RESOLUTION / 2)
-    X, Y = np.meshgrid(g, h)
-    field.add_points(np.c_[X.ravel(), Y.ravel(), np.full(X.size, 0.001)])
-    return field
+    return known_scene(pts, lo, hi, FIELD_RESOLUTION)
 
 
 def initial_plan(

@@ -30,6 +30,7 @@ from kittingbot.planning.safety import (
     SeparationReport,
     SSMParams,
     cluster_points,
+    is_body,
     protective_distance,
 )
 
@@ -121,6 +122,22 @@ def unexplained(points_world: F64, scene_field: DistanceField) -> F64:
         return points_world
     d, _ = scene_field.query(points_world)
     return points_world[d > EXPLAINED_M]
+
+
+def known_scene(points_world: F64, lo: F64, hi: F64, resolution: float) -> DistanceField:
+    """The known scene a motion starts from: a field over the world box [``lo``, ``hi``] (3,) m
+    of the sensed points (m, 3; robot points already removed) in supported clusters — isolated
+    outliers and people standing in view left out — plus the floor (z = 0), which is seen only
+    where nothing hides it."""
+    field = DistanceField.around(lo, hi, resolution)
+    prm = SSMParams(min_points=5)
+    objects = [c.points for c in cluster_points(points_world, prm) if not is_body(c, prm)]
+    if objects:
+        field.add_points(np.concatenate(objects))
+    step = resolution / 2
+    X, Y = np.meshgrid(np.arange(lo[0], hi[0], step), np.arange(lo[1], hi[1], step))
+    field.add_points(np.c_[X.ravel(), Y.ravel(), np.full(X.size, 0.001)])
+    return field
 
 
 def execute_arm_motion(

@@ -34,7 +34,6 @@ from numpy.typing import NDArray
 
 from kittingbot.assets.containers import klt, slotted_insert
 from kittingbot.assets.robot import (
-    BASE_LIMITS,
     PTSS_CAMERA,
     WRIST_CAMERA,
 )
@@ -45,6 +44,7 @@ from kittingbot.execution.arm_executor import (
     ROBOT_PADDING_M,
     depth_points,
     execute_arm_motion,
+    known_scene,
     look_at,
 )
 from kittingbot.execution.interface import RobotInterface
@@ -53,7 +53,6 @@ from kittingbot.mission.plan import PickTask
 from kittingbot.mission.runner import Skill, StepResult, charge_compute
 from kittingbot.navigation import (
     LocalPlannerParams,
-    MotionLimits,
     Navigator,
     NavigatorParams,
     NavState,
@@ -61,6 +60,7 @@ from kittingbot.navigation import (
     build_scenario_map,
     picking_pose,
 )
+from kittingbot.navigation.records import KMR_LIMITS
 from kittingbot.perception.containers import DetectorParams, detect_containers
 from kittingbot.perception.grasps import Grasp, plan_grasps
 from kittingbot.perception.observation import observation_pose
@@ -82,7 +82,7 @@ from kittingbot.planning import (
 from kittingbot.planning.kinematics import track_poses
 from kittingbot.planning.monitor import warm_up_monitor
 from kittingbot.planning.robots import kit_slots_in_base, kmr_iiwa_arm
-from kittingbot.planning.safety import PersonTracker, SSMParams, cluster_points, is_body
+from kittingbot.planning.safety import PersonTracker
 
 F64 = NDArray[np.float64]
 
@@ -215,12 +215,6 @@ class KittingSkills:
         smap = build_scenario_map(scenario)
         self.layout = layout_points(scenario, smap)
         self.dt_nav = 1.0 / scenario.sensors.laser_rate_hz
-        limits = MotionLimits(
-            v_max=BASE_LIMITS.max_speed,
-            a_max=BASE_LIMITS.max_accel,
-            w_max=BASE_LIMITS.max_yaw_rate,
-            alpha_max=BASE_LIMITS.max_yaw_accel,
-        )
         start = scenario.robot.start
         self.start_pose = np.array([start.x_m, start.y_m, np.radians(start.yaw_deg)])
         self.nav = Navigator(
@@ -229,7 +223,7 @@ class KittingSkills:
             np.diag([0.05**2, 0.05**2, np.radians(2.0) ** 2]),
             segments_world=smap.wall_segments,
             circles_world=smap.leg_circles,
-            limits=limits,
+            limits=KMR_LIMITS,
             planning_grid=smap.planning_grid,
             params=NavigatorParams(local=LocalPlannerParams(latency=self.dt_nav + 0.1)),
         )
@@ -272,8 +266,8 @@ class KittingSkills:
         return self.model.clip(self.robot.arm_state().position)
 
     def _sense_field(self, cameras: tuple[str, ...]) -> None:
-        """Rebuild the arm planner's known scene from the cameras' current frames (robot points
-        removed, isolated outliers dropped) plus the floor."""
+        """Rebuild the arm planner's known scene from the cameras' current frames
+        (:func:`~kittingbot.execution.arm_executor.known_scene`) plus the known layout."""
         t0 = time.process_time()
         T_wb = self.T_world_base()
         q = self._q()
@@ -283,14 +277,7 @@ class KittingSkills:
         h = self.p.field_half_extent
         lo = np.r_[mount - h, -0.1]
         hi = np.r_[mount + h, self.p.field_height]
-        fld = DistanceField.around(lo, hi, self.p.field_resolution)
-        prm = SSMParams(min_points=5)
-        objects = [c.points for c in cluster_points(p, prm) if not is_body(c, prm)]
-        if objects:  # people standing in view are not part of the known scene
-            fld.add_points(np.concatenate(objects))
-        step = self.p.field_resolution / 2
-        X, Y = np.meshgrid(np.arange(lo[0], hi[0], step), np.arange(lo[1], hi[1], step))
-        fld.add_points(np.c_[X.ravel(), Y.ravel(), np.full(X.size, 0.001)])
+        fld = known_scene(p, lo, hi, self.p.field_resolution)
         fld.add_points(self.layout)  # what the robot knows of the layout, also where it is hidden
         self.field = fld
         self.robot.wait(time.process_time() - t0)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from kittingbot.assets.robot import BASE_FOOTPRINT
+from kittingbot.assets.robot import BASE_FOOTPRINT, BASE_LIMITS
 
 F64 = NDArray[np.float64]
 I8 = NDArray[np.int8]
@@ -114,6 +114,15 @@ class MotionLimits:
     a_max: float = 0.5
     w_max: float = 0.8
     alpha_max: float = 1.0
+
+
+KMR_LIMITS = MotionLimits(
+    v_max=BASE_LIMITS.max_speed,
+    a_max=BASE_LIMITS.max_accel,
+    w_max=BASE_LIMITS.max_yaw_rate,
+    alpha_max=BASE_LIMITS.max_yaw_accel,
+)
+"""The twin's KMR base limits (``kittingbot.assets.robot.BASE_LIMITS``)."""
 
 
 @dataclass(frozen=True)
