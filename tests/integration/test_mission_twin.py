@@ -5,10 +5,23 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from kittingbot.assets.robot import KIT_BOXES
+from kittingbot.assets.robot import (
+    ARM_JOINTS,
+    KIT_BOXES,
+    KLT_FLOOR_BELOW_RIM,
+    KLT_INNER,
+    WRIST_CAMERA,
+)
 from kittingbot.config import apply_overrides, load_scenario
+from kittingbot.core.rng import make_rng
+from kittingbot.core.transforms import se2_to_T
+from kittingbot.execution.arm_executor import depth_points
+from kittingbot.execution.sim_robot import SimRobot
 from kittingbot.mission.fsm import State
-from kittingbot.planning.robots import kit_slots_in_base
+from kittingbot.mission.skills import FINGER_CLEARANCE_M
+from kittingbot.perception.kit_compartment import look_into_compartment
+from kittingbot.planning.kinematics import solve_ik
+from kittingbot.planning.robots import kit_slots_in_base, kmr_iiwa_arm
 from kittingbot.sim.kit_check import kit_contents, part_truths
 from kittingbot.sim.simulation import Simulation
 from kittingbot.twin_mission import TwinMission
@@ -30,15 +43,51 @@ def test_kit_contents_sees_a_part_dropped_into_a_compartment(showcase_world) -> 
     try:
         assert kit_contents(sim, showcase_world) == {1: (), 2: (), 3: ()}
         body = showcase_world.container("es1_box").part_bodies[0]
-        above = sim.body_pose(KIT_BOXES[1])[:3, 3] + np.array([0.0, 0.0, 0.02])
-        jid = sim.model.body(body).jntadr[0]
-        adr = sim.model.jnt_qposadr[jid]
-        sim.data.qpos[adr : adr + 3] = above
-        sim.data.qvel[sim.model.jnt_dofadr[jid] : sim.model.jnt_dofadr[jid] + 6] = 0.0
-        sim.step(1.0)
+        _drop_into_compartment(sim, body, KIT_BOXES[1])
         assert kit_contents(sim, showcase_world) == {1: (), 2: ("es1",), 3: ()}
         moved = [t for t in part_truths(sim, showcase_world) if t.body == body]
         assert moved[0].kit_slot == 2
+    finally:
+        sim.close()
+
+
+def _drop_into_compartment(sim: Simulation, body: str, kit_box: str) -> None:
+    jid = sim.model.body(body).jntadr[0]
+    adr = sim.model.jnt_qposadr[jid]
+    sim.data.qpos[adr : adr + 3] = sim.body_pose(kit_box)[:3, 3] + np.array([0.0, 0.0, 0.02])
+    sim.data.qvel[sim.model.jnt_dofadr[jid] : sim.model.jnt_dofadr[jid] + 6] = 0.0
+    sim.step(1.0)
+
+
+def test_the_wrist_camera_tells_a_kitted_part_from_an_empty_compartment(showcase_world) -> None:
+    """The post-place check on the twin's wrist frames: TCP where the place skill retreats to,
+    compartment 2 empty, then with a support dropped in (the ground truth agrees)."""
+    sim = Simulation(showcase_world, seed=0)
+    try:
+        robot = SimRobot(sim)
+        model = kmr_iiwa_arm()
+        T_wb = se2_to_T(*robot.base_pose_estimate())
+        T_world_slot = T_wb @ kit_slots_in_base()[1]
+        T_tcp = T_world_slot.copy()
+        T_tcp[:3, :3] = T_world_slot[:3, :3] @ np.diag([1.0, -1.0, -1.0])  # tool down
+        T_tcp[2, 3] += 0.08 + 0.02 + 0.12  # hang + clearance + retreat
+        ik = solve_ik(model, T_tcp, make_rng(0), T_world_root=T_wb)
+        assert ik.success
+        sim.teleport_joints(ARM_JOINTS, ik.q)
+        sim.step(0.3)
+
+        def look():
+            pts = depth_points(robot, WRIST_CAMERA.name)
+            ceiling = T_tcp[2, 3] - T_world_slot[2, 3] - FINGER_CLEARANCE_M
+            return look_into_compartment(pts, T_world_slot, KLT_INNER, KLT_FLOOR_BELOW_RIM, ceiling)
+
+        empty = look()
+        assert empty.in_view and not empty.occupied
+        body = showcase_world.container("es1_box").part_bodies[0]
+        _drop_into_compartment(sim, body, KIT_BOXES[1])
+        assert kit_contents(sim, showcase_world)[2] == ("es1",)
+        full = look()
+        assert full.occupied and full.content > 10 * empty.content + 400  # seen: 1589 vs 0
     finally:
         sim.close()
 

@@ -112,3 +112,50 @@ def test_a_held_motion_that_starts_tilted_first_turns_the_part_upright() -> None
     skills._move_arm = record  # type: ignore[method-assign]
     assert skills._move_arm(PoseGoal(T_up), held=True) == "turning the part upright: blocked"
     assert calls == [True, False]
+
+
+@pytest.mark.parametrize(
+    ("held_width", "part_in_view", "outcome", "reason"),
+    [
+        (0.03, True, "ok", ""),
+        (None, True, "ok", "slipped out before the release, but in the compartment"),
+        (None, False, "part_lost", "released, but the compartment looks empty"),
+        (0.03, False, "part_lost", "released, but the compartment looks empty"),
+    ],
+)
+def test_a_part_counts_as_kitted_only_when_the_wrist_camera_sees_it_in_the_compartment(
+    monkeypatch, held_width, part_in_view, outcome, reason
+) -> None:
+    """Regression: seed 2 reported a part kitted whose compartment was empty; seed 4 reported
+    a part lost that had slipped into its compartment while lowering, and kitted a second."""
+    from types import SimpleNamespace
+
+    import kittingbot.mission.skills as skills_module
+    from kittingbot.core.rng import make_rng
+    from kittingbot.core.transforms import transform_points
+    from kittingbot.execution.fake_robot import FakeRobot
+    from kittingbot.mission.fsm import MissionState, State
+    from kittingbot.mission.plan import PickTask
+    from kittingbot.mission.skills import KittingSkills
+
+    robot = FakeRobot(q_arm=np.radians([0.0, 30.0, 0.0, -90.0, 0.0, 60.0, 0.0]), held_width=None)
+    robot.held_width = held_width
+    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0))
+    skills.mem.task = 0
+    skills.mem.T_world_box = np.eye(4)
+    skills.mem.grasp = SimpleNamespace(T_world_grasp=np.eye(4), opening=0.05)  # type: ignore[assignment]
+    skills._move_arm = lambda goal, held=False: ""  # type: ignore[method-assign]
+    skills._move_linear = lambda T, steps=12: ""  # type: ignore[method-assign]
+    robot.command_gripper(0.0)
+    robot.wait(0.1)
+    T_world_slot = skills.T_world_base() @ skills.T_base_slots[1]
+    u, v = np.meshgrid(np.linspace(-0.1, 0.1, 40), np.linspace(-0.07, 0.07, 30))
+    cloud = np.c_[u.ravel(), v.ravel(), np.zeros(u.size)]
+    if part_in_view:
+        cloud[np.abs(cloud[:, 0]) < 0.04, 2] = 0.05
+    monkeypatch.setattr(
+        skills_module, "depth_points", lambda robot, camera: transform_points(T_world_slot, cloud)
+    )
+    res = skills.place(robot, PickTask("es1", "es1_box", 2), MissionState(State.PLACE))
+    assert res.outcome.value == outcome
+    assert res.reason.startswith(reason)

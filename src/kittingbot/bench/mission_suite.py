@@ -23,9 +23,24 @@ from kittingbot.execution.interface import RobotInterface
 from kittingbot.mission.fsm import MissionState, State
 from kittingbot.mission.plan import PickTask
 from kittingbot.mission.runner import Skill, StepResult
-from kittingbot.twin_mission import MissionOutcome, TwinMission
+from kittingbot.twin_mission import MissionOutcome, TwinMission, Wrapper
 
 DEFAULT_N = 3
+
+
+def _recording(failures: list[str]) -> Wrapper:
+    """A skill wrapper that appends every failed step ("<robot time> s <state>: <reason>")."""
+
+    def wrap(state: State, skill: Skill) -> Skill:
+        def run_skill(robot: RobotInterface, task: PickTask | None, ms: MissionState) -> StepResult:
+            res = skill(robot, task, ms)
+            if res.outcome.value != "ok":
+                failures.append(f"{robot.now():.0f} s {state.value}: {res.reason}")
+            return res
+
+        return run_skill
+
+    return wrap
 
 
 def run(n: int | None, seed: int, console: Console) -> SuiteResult:
@@ -39,25 +54,14 @@ def run(n: int | None, seed: int, console: Console) -> SuiteResult:
     for k in range(n):
         w0 = time.perf_counter()
         tm = TwinMission(sc, seed + k)
-        failed = 0
-
-        def count(state: State, skill: Skill) -> Skill:
-            def run_skill(
-                robot: RobotInterface, task: PickTask | None, ms: MissionState
-            ) -> StepResult:
-                nonlocal failed
-                res = skill(robot, task, ms)
-                failed += res.outcome.value != "ok"
-                return res
-
-            return run_skill
-
+        failures: list[str] = []
         try:
-            out = tm.run(count)
+            out = tm.run(_recording(failures))
         finally:
             tm.close()
         outs.append(out)
         walls.append(time.perf_counter() - w0)
+        failed = len(failures)
         retries.append(failed)
         claims_ok = out.claims_confirmed
         details.append(
@@ -69,7 +73,7 @@ def run(n: int | None, seed: int, console: Console) -> SuiteResult:
                 "contents": {str(s): list(v) for s, v in out.contents.items()},
                 "robot_s": out.report.duration_s,
                 "wall_s": walls[-1],
-                "failed_steps": failed,
+                "failed_steps": failures,
             }
         )
         console.print(

@@ -34,10 +34,12 @@ Skill = Callable[[RobotInterface, PickTask | None, MissionState], StepResult]
 
 
 def charge_compute(robot: RobotInterface, fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
-    """Run ``fn`` and let the robot's clock advance by the wall time it took."""
-    t0 = time.perf_counter()
+    """Run ``fn`` and let the robot's clock advance by the CPU time it took (the process's:
+    a computer of its own would not wait for other programs, as the wall clock on a shared
+    machine does)."""
+    t0 = time.process_time()
     out = fn(*args, **kwargs)
-    robot.wait(time.perf_counter() - t0)
+    robot.wait(time.process_time() - t0)
     return out
 
 

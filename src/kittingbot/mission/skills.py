@@ -17,7 +17,8 @@ Per task (one part into one kit compartment):
   task's variant, any other part must come out "unknown". A wrong or unrecognizable part is put
   back (RETURN_PART) and its place is skipped by later grasps.
 - PLACE: carry the part upright above the task's kit compartment (payload, attached sphere,
-  tool-axis constraint), lower it, release, retreat.
+  tool-axis constraint), lower it, release, retreat, and look into the compartment with the
+  wrist camera: only a part seen there counts as kitted (an empty one: pick again).
 - DELIVER: tuck and drive back to the start pose (the line side where the kit is delivered).
 
 Compute time (planning, perception, navigation) is charged to the robot clock: the robot waits
@@ -33,10 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from kittingbot.assets.containers import klt, slotted_insert
-from kittingbot.assets.robot import (
-    PTSS_CAMERA,
-    WRIST_CAMERA,
-)
+from kittingbot.assets.robot import KLT_FLOOR_BELOW_RIM, KLT_INNER, PTSS_CAMERA, WRIST_CAMERA
 from kittingbot.config.schema import Scenario
 from kittingbot.core.errors import SimulationError
 from kittingbot.core.transforms import invert, se2_to_T
@@ -63,6 +61,7 @@ from kittingbot.navigation import (
 from kittingbot.navigation.records import KMR_LIMITS
 from kittingbot.perception.containers import DetectorParams, detect_containers
 from kittingbot.perception.grasps import Grasp, plan_grasps
+from kittingbot.perception.kit_compartment import look_into_compartment
 from kittingbot.perception.observation import observation_pose
 from kittingbot.perception.segmentation import PartKind, segment_content
 from kittingbot.perception.variants.infer import UNKNOWN, VariantRecognizer, shipped_recognizer
@@ -141,6 +140,8 @@ class TaskMemory:
 
 LAYOUT_SPACING_M = 0.02
 """m: spacing of the points sampled on the known layout's surfaces."""
+FINGER_CLEARANCE_M = 0.03
+"""m below the TCP: the wrist camera's points above are the gripper's own fingers."""
 
 
 def _grid(lo: F64, hi: F64, step: float) -> F64:
@@ -588,16 +589,36 @@ class KittingSkills:
             why = f"lowering: {why}"
         if why:
             return StepResult(Outcome.FAILED, why)
-        w = robot.gripper_state().width
-        if w < self.p.min_held_width:  # the fingers closed on nothing: dropped on the way
-            return StepResult(
-                Outcome.PART_LOST, f"the part was lost on the way (opening {w * 1e3:.1f} mm)"
-            )
+        held = robot.gripper_state().width >= self.p.min_held_width  # else it slipped out
         self._gripper(self._open_width(), self.p.open_s)
         T_up = T_down.copy()
         T_up[2, 3] += self.p.retreat
         why = self._move_linear(T_up)
-        return StepResult(Outcome.FAILED, f"retreat: {why}") if why else StepResult(Outcome.OK)
+        if why:
+            return StepResult(Outcome.FAILED, f"retreat: {why}")
+        res = self._check_compartment(T_world_slot)
+        if not held and res.outcome is Outcome.OK:
+            return StepResult(Outcome.OK, "slipped out before the release, but in the compartment")
+        return res
+
+    def _check_compartment(self, T_world_slot: F64) -> StepResult:
+        """Look into the compartment with the wrist camera after the release: a part is kitted
+        only if it is seen there; an empty compartment means it was lost (pick again)."""
+        self.robot.wait(0.2)
+        pts = depth_points(self.robot, WRIST_CAMERA.name)
+        z_tcp = fk_tip(self.model, self._q(), self.T_world_base())[2, 3] - T_world_slot[2, 3]
+        view = charge_compute(
+            self.robot, look_into_compartment, pts, T_world_slot, KLT_INNER, KLT_FLOOR_BELOW_RIM,
+            z_tcp - FINGER_CLEARANCE_M,
+        )  # fmt: skip
+        if not view.in_view:
+            return StepResult(Outcome.OK, f"placed, not verified: {view.seen} points in view")
+        if not view.occupied:
+            return StepResult(
+                Outcome.PART_LOST,
+                f"released, but the compartment looks empty ({view.content} points in it)",
+            )
+        return StepResult(Outcome.OK)
 
     def return_part(
         self, robot: RobotInterface, task: PickTask | None, ms: MissionState
