@@ -15,7 +15,7 @@ from kittingbot.navigation.local_planner import (
     stopping_speed,
 )
 from kittingbot.navigation.localization import scan_points_base
-from kittingbot.navigation.records import CommandMode, Footprint, MotionLimits, Path2D
+from kittingbot.navigation.records import KMR_LIMITS, CommandMode, Footprint, Path2D
 from kittingbot.navigation.synthetic import (
     grid_from_boxes,
     kmr_laser_mounts,
@@ -25,7 +25,7 @@ from kittingbot.navigation.synthetic import (
 
 MOUNTS = kmr_laser_mounts()
 FP = Footprint()
-LIM = MotionLimits()
+LIM = KMR_LIMITS
 
 
 def test_free_distance_and_stopping_speed_against_hand_values() -> None:

@@ -19,6 +19,7 @@ from kittingbot.core.transforms import se2_compose, wrap_angle
 from kittingbot.navigation.local_planner import footprint_clearance, free_distance, stopping_speed
 from kittingbot.navigation.localization import ScanMatch
 from kittingbot.navigation.records import (
+    KMR_LIMITS,
     BaseCommand,
     CommandMode,
     Footprint,
@@ -273,7 +274,7 @@ class DockingController:
         self.segments = seg
         self.circles = circ.reshape(-1, 3).astype(np.float64)
         self.footprint = footprint or Footprint()
-        self.limits = limits or MotionLimits()
+        self.limits = limits or KMR_LIMITS
         self.params = params or DockingParams()
 
     def refine(

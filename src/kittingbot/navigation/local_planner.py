@@ -24,6 +24,7 @@ from numpy.typing import NDArray
 
 from kittingbot.core.transforms import wrap_angle
 from kittingbot.navigation.records import (
+    KMR_LIMITS,
     BaseCommand,
     CommandMode,
     Footprint,
@@ -136,7 +137,7 @@ class LocalPlanner:
         params: LocalPlannerParams | None = None,
     ) -> None:
         self.footprint = footprint or Footprint()
-        self.limits = limits or MotionLimits()
+        self.limits = limits or KMR_LIMITS
         self.params = params or LocalPlannerParams()
         self._poses = np.zeros((0, 3))
         self._s = np.zeros(0)

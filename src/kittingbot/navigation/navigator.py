@@ -32,6 +32,7 @@ from kittingbot.navigation.grid import downsample
 from kittingbot.navigation.local_planner import LocalPlanner, LocalPlannerParams
 from kittingbot.navigation.localization import Localizer, LocalizerParams, scan_points_base
 from kittingbot.navigation.records import (
+    KMR_LIMITS,
     BaseCommand,
     CommandMode,
     Footprint,
@@ -120,7 +121,7 @@ class Navigator:
     ) -> None:
         self.params = p = params or NavigatorParams()
         self.footprint = footprint or Footprint()
-        self.limits = limits or MotionLimits()
+        self.limits = limits or KMR_LIMITS
         pgrid = grid if planning_grid is None else planning_grid
         factor = max(1, round(p.planning_resolution / pgrid.resolution))
         self.static_costmap: Costmap = build_costmap(

@@ -107,13 +107,13 @@ class MotionLimits:
     """Speed and acceleration limits of the holonomic base (base frame).
 
     v_max m/s (norm of the planar velocity), a_max m/s², w_max rad/s, alpha_max rad/s².
-    Assumption: KMP 200 omniMove top speed ≈ 0.8 m/s (REFERENCE.md: "under 1 m/s").
+    The KMR's are :data:`KMR_LIMITS`, the default everywhere.
     """
 
-    v_max: float = 0.8
-    a_max: float = 0.5
-    w_max: float = 0.8
-    alpha_max: float = 1.0
+    v_max: float
+    a_max: float
+    w_max: float
+    alpha_max: float
 
 
 KMR_LIMITS = MotionLimits(

@@ -18,7 +18,6 @@ import numpy as np
 from numpy.typing import NDArray
 from rich.console import Console
 
-from kittingbot.assets.robot import BASE_LIMITS
 from kittingbot.config import apply_overrides
 from kittingbot.config.schema import Scenario
 from kittingbot.navigation import (
@@ -26,7 +25,6 @@ from kittingbot.navigation import (
     Footprint,
     LocalPlanner,
     LocalPlannerParams,
-    MotionLimits,
     OccupancyGrid,
     OnlineMapper,
     build_costmap,
@@ -38,6 +36,7 @@ from kittingbot.navigation import (
 from kittingbot.navigation.costmap import Costmap
 from kittingbot.navigation.localization import scan_points_base
 from kittingbot.navigation.navigator import keepout_outline, points_near_base
+from kittingbot.navigation.records import KMR_LIMITS
 from kittingbot.navigation.scenario_map import build_scenario_map
 from kittingbot.sim.simulation import Simulation
 from kittingbot.sim.world import build_world
@@ -117,12 +116,7 @@ def map_scenario(
     sc = apply_overrides(scenario, ov if with_workers else [*ov, "workers=[]"])
     sim = Simulation(build_world(sc, seed), seed, noise=True)
     fp = Footprint()
-    limits = MotionLimits(
-        BASE_LIMITS.max_speed,
-        BASE_LIMITS.max_accel,
-        BASE_LIMITS.max_yaw_rate,
-        BASE_LIMITS.max_yaw_accel,
-    )
+    limits = KMR_LIMITS
     layout = build_scenario_map(sc, resolution=0.0125)
     costmap = build_costmap(downsample(layout.planning_grid, 2), fp)
     keep = keepout_outline(layout.grid, layout.planning_grid)
