@@ -80,8 +80,11 @@ def run(n: int | None, seed: int, console: Console) -> SuiteResult:
             f"[{k + 1}/{n}] seed {seed + k}: {out.report.state.value}, "
             f"{out.correct_compartments}/{len(out.plan.tasks)} right, claims "
             f"{'confirmed' if claims_ok else 'WRONG'}, {failed} failed steps, "
-            f"{out.report.duration_s:.0f} s robot, {walls[-1]:.0f} s wall"
+            f"{out.report.duration_s:.0f} s robot, {walls[-1]:.0f} s wall; kit "
+            f"{details[-1]['contents']}"
         )
+        for line in failures:
+            console.print(f"    {line}")
     total = sum(len(o.plan.tasks) for o in outs)
     robot_s = summary([o.report.duration_s for o in outs])
     metrics: dict[str, float | int] = {
