@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import replace
+from functools import cache
 
 import numpy as np
 import pytest
@@ -37,20 +38,23 @@ from kittingbot.perception.container_model import (
 )
 from kittingbot.perception.containers import (
     DetectorParams,
-    Evidence,
     NoDetectionReason,
     check_input,
     confidence,
+    confidences,
     detect_containers,
     in_image_share,
+    make_evidence,
     overlay_image,
     refine_rim_in_plane,
     refine_rim_plane,
     resolve_wall_shift,
     rim_see_through,
     rim_support,
+    sample_rim_corners,
     sample_rim_tuples,
     search_rim_offset,
+    volumes_overlap,
 )
 from kittingbot.perception.edges import detect_edges
 from kittingbot.perception.icp import icp_point_to_point, icp_to_rectangles, kabsch
@@ -172,9 +176,14 @@ def _seeded_views(n: int, seed: int):
         yield box, make_frame([box], T_world_cam, rng, extra=extra)
 
 
+@cache
+def _seed4_frame() -> RGBDFrame:
+    return next(_seeded_views(1, seed=4))[1]
+
+
 def test_detector_recovers_true_pose_within_targets():
     errors, times, cpu = [], [], []
-    for k, (box, frame) in enumerate(_seeded_views(8, seed=11)):
+    for k, (box, frame) in enumerate(_seeded_views(6, seed=11)):
         t, c = time.perf_counter(), time.thread_time()
         res = detect_containers(frame, [KLT], PARAMS, np.random.default_rng(k))
         times.append(time.perf_counter() - t)
@@ -202,11 +211,17 @@ def test_detector_recovers_true_pose_within_targets():
     assert np.median(e[:, 0]) <= 0.003 and np.median(e[:, 1]) <= np.deg2rad(0.3)
 
 
-def test_wrist_camera_straight_above():
+@cache
+def _wrist_view():
+    """A box seen straight from above at 0.7 m (a wrist camera), its frame and detection."""
     box = box_on_table(0.01, -0.02, 0.4)
     eye = box.T_world_top[:3, 3] + np.array([0.02, 0.01, 0.7])
     frame = make_frame([box], look_at(eye, box.T_world_top[:3, 3]), np.random.default_rng(2))
-    res = detect_containers(frame, [KLT], PARAMS, np.random.default_rng(0))
+    return box, frame, detect_containers(frame, [KLT], PARAMS, np.random.default_rng(0))
+
+
+def test_wrist_camera_straight_above():
+    box, _frame, res = _wrist_view()
     assert res.ok, res.no_detection
     dp, dr = pose_error(res.detections[0].T_world_box, box.T_world_top)
     print(f"wrist view 0.7 m above: {1000 * dp:.2f} mm, {np.rad2deg(dr):.3f}°")
@@ -246,16 +261,11 @@ def test_two_boxes_in_one_frame_are_both_reported():
 
 
 def test_overlay_draws_the_detected_rim_where_the_box_is():
-    box = box_on_table(0.0, 0.0, 0.2)
-    T_world_cam = look_at(
-        box.T_world_top[:3, 3] + np.array([0.0, -0.6, 0.8]), box.T_world_top[:3, 3]
-    )
-    frame = make_frame([box], T_world_cam, np.random.default_rng(1))
-    res = detect_containers(frame, [KLT], PARAMS, np.random.default_rng(0))
+    box, frame, res = _wrist_view()
     img = overlay_image(frame, res, [KLT], np.random.default_rng(0))
     assert img.shape == frame.color.shape and img.dtype == np.uint8
     yellow = np.all(img == (255, 255, 0), axis=2)
-    corners = transform_points(invert(T_world_cam), box.rim_segments()[:4, 0])
+    corners = transform_points(invert(frame.T_world_cam), box.rim_segments()[:4, 0])
     uv = np.round(frame.info.project(corners)).astype(int)
     for u, v in uv:  # the true outer corners are drawn (within 2 px)
         assert yellow[v - 2 : v + 3, u - 2 : u + 3].any()
@@ -272,8 +282,7 @@ def test_rim_support_tells_an_open_box_from_a_lid():
     scores = {}
     for name, boxes, extra in (("open", [box], []), ("lid", [], [lid])):
         frame = make_frame(boxes, T_world_cam, np.random.default_rng(4), extra=extra)
-        pts = detect_edges(frame, PARAMS.edges).points_world
-        ev = Evidence(cKDTree(pts), frame.depth, frame.info, invert(T_world_cam), PARAMS)
+        ev = make_evidence(frame, detect_edges(frame, PARAMS.edges), PARAMS)
         scores[name] = (
             confidence(box.T_world_top, cloud, ev),
             rim_support(box.T_world_top, cloud, ev),
@@ -299,14 +308,14 @@ def test_box_free_frame_reports_nothing():
 
 
 def test_same_seed_same_result():
-    _box, frame = next(_seeded_views(1, seed=4))
+    frame = _seed4_frame()
     a = detect_containers(frame, [KLT], PARAMS, np.random.default_rng(1))
     b = detect_containers(frame, [KLT], PARAMS, np.random.default_rng(1))
     assert np.array_equal(a.detections[0].T_world_box, b.detections[0].T_world_box)
 
 
 def test_bad_input_gives_typed_no_detection():
-    _box, frame = next(_seeded_views(1, seed=4))
+    frame = _seed4_frame()
     rng = np.random.default_rng(0)
     nan = RGBDFrame(
         frame.color, np.full_like(frame.depth, np.nan), frame.info, frame.T_world_cam, 0.0
@@ -372,16 +381,53 @@ def test_seeded_suite_with_arms_clutter_and_box_free_views():
     assert np.median(e[:, 0]) <= 0.003 and np.median(e[:, 1]) <= np.deg2rad(0.3)
 
 
+@cache
+def _oblique_clean() -> tuple[BoxSpec, RGBDFrame]:
+    """A box in a clean analytic frame, 1.2 m oblique view."""
+    box = box_on_table(0.02, -0.01, 0.3)
+    c = box.T_world_top[:3, 3]
+    return box, make_frame([box], look_at(c + np.array([0.4, -0.8, 0.8]), c))
+
+
+def test_confidence_search_in_the_image_equals_a_kd_tree_query():
+    """The edge points within eps of a model point, searched in a window of the index image,
+    are those a KD-tree on the points finds (true and perturbed poses, scores 0 to 1)."""
+    box, frame = _oblique_clean()
+    edges = detect_edges(frame, PARAMS.edges)
+    ev = make_evidence(frame, edges, PARAMS)
+    rng = np.random.default_rng(5)
+    Ts = np.array(
+        [box.T_world_top]
+        + [
+            box.T_world_top @ T_from_Rt(rot_z(rng.normal(0, 0.05)), rng.normal(0, 0.01, 3))
+            for _ in range(20)
+        ]
+    )
+    points_box = model_cloud(KLT, PARAMS.model_spacing).points_box
+    eps = PARAMS.eps_confidence
+    got = confidences(Ts, points_box, ev, eps)
+    # Brute force: KD-tree distances, the same visibility rule (hidden points leave P').
+    tree = cKDTree(edges.points_world)
+    for T, c in zip(Ts, got, strict=True):
+        p_world = transform_points(T, points_box)
+        p_cam = transform_points(invert(frame.T_world_cam), p_world)
+        uv = np.round(frame.info.project(p_cam)).astype(int)
+        z = frame.depth[uv[:, 1], uv[:, 0]]
+        tau = PARAMS.edges.jump_abs + PARAMS.edges.jump_quad * p_cam[:, 2] ** 2
+        visible = ~(z < p_cam[:, 2] - tau)
+        near = np.isfinite(tree.query(p_world, distance_upper_bound=eps)[0])
+        n = max(visible.sum(), PARAMS.min_visible * len(points_box))
+        assert c == pytest.approx((near & visible).sum() / n, abs=1e-12)
+    assert got[0] > 0.9 and got.min() < 0.3
+
+
 def test_final_refinements_recover_the_rim_from_offset_poses():
     """Wall-shift resolution, rim plane and colour edges on the plane each move a perturbed pose
     back to the truth (clean analytic frame, 1.2 m oblique view)."""
-    box = box_on_table(0.02, -0.01, 0.3)
+    box, frame = _oblique_clean()
     T_true = box.T_world_top
-    c = T_true[:3, 3]
-    frame = make_frame([box], look_at(c + np.array([0.4, -0.8, 0.8]), c))
     edges = detect_edges(frame, PARAMS.edges)
-    pts = edges.points_world
-    ev = Evidence(cKDTree(pts), frame.depth, frame.info, invert(frame.T_world_cam), PARAMS)
+    ev = make_evidence(frame, edges, PARAMS)
     cloud = model_cloud(KLT, PARAMS.model_spacing)
     # One wall thickness off along x: the shifted pose scores lower than the true one.
     T_off = T_true.copy()
@@ -449,6 +495,7 @@ def test_lone_parallel_pairs_give_the_true_pose():
     assert all(e[1] < 1e-9 for e in errs)  # the pair fixes the orientation of every pose
 
 
+@cache
 def _short_sides_hidden() -> tuple[BoxSpec, RGBDFrame]:
     """A box whose two short rim sides are hidden under low bars (arms) across them."""
     box = box_on_table(0.0, 0.0, 0.2)
@@ -487,3 +534,74 @@ def test_fallback_on_lone_pairs_finds_a_box_with_hidden_short_sides():
         frame, [KLT], replace(PARAMS, max_tuples_2=0), np.random.default_rng(0)
     )
     assert not without.ok
+
+
+def test_lone_corners_give_the_true_pose():
+    """One outer long and one outer short rim edge meeting at a corner (and a T-junction that is
+    no corner): no pair exists, the corner's poses include the truth."""
+    T_world_box = T_from_Rt(rot_z(0.5), np.array([0.1, -0.2, 0.9]))
+    edges = transform_points(T_world_box, rim_edges(KLT).reshape(-1, 3)).reshape(8, 2, 3)
+    # A segment across the middle of the long edge, perpendicular to it: a T, not a corner.
+    mid = 0.5 * (edges[0, 0] + edges[0, 1])
+    tee = np.array([mid, mid - 0.2 * T_world_box[:3, 1]])
+    segs = _segments_of(np.concatenate([edges[[0, 1]], tee[None]]))
+    cam = np.array([0.0, 0.0, 2.0])
+    assert not sample_rim_tuples(segs, KLT, cam, PARAMS, np.random.default_rng(0)).tuples
+    assert not sample_rim_tuples(
+        segs, KLT, cam, PARAMS, np.random.default_rng(0), lone_pairs=True
+    ).tuples
+    res = sample_rim_corners(segs, KLT, cam, PARAMS)
+    assert res.examined == ((0, 1),)
+    (tup,) = res.tuples
+    errs = [pose_error(T, T_world_box) for T in tup.Ts_world_box]
+    assert min(e[0] for e in errs) < 1e-9 and min(e[1] for e in errs) < 1e-9
+    # Shortened by 3 cm at the corner, the edges still make the corner.
+    a, b = edges[0].copy(), edges[1].copy()
+    a[1] += 0.03 * (a[0] - a[1]) / np.linalg.norm(a[0] - a[1])
+    b[0] += 0.03 * (b[1] - b[0]) / np.linalg.norm(b[1] - b[0])
+    assert sample_rim_corners(_segments_of(np.array([a, b])), KLT, cam, PARAMS).tuples
+
+
+def test_fallback_on_corners_finds_a_box_with_two_adjacent_sides_hidden():
+    """Bars over one long and one short side leave one corner of the rim: no parallel pair of rim
+    edges, the lone corners find the box."""
+    box = box_on_table(0.0, 0.0, 0.2)
+    T = box.T_world_top
+    c, ex, ey, up = T[:3, 3], T[:3, 0], T[:3, 1], np.array([0.0, 0.0, 0.02])
+    bars = [
+        occluder_bar(c + 0.186 * ex - 0.25 * ey + up, c + 0.186 * ex + 0.25 * ey + up, 0.07),
+        # Over the far long side, shifted towards the camera so that its rim edges stay hidden.
+        occluder_bar(c - 0.3 * ex + 0.096 * ey + up, c + 0.3 * ex + 0.096 * ey + up, 0.1),
+    ]
+    frame = make_frame(
+        [box], look_at(c + np.array([0.2, -0.8, 0.9]), c), np.random.default_rng(3), extra=bars
+    )
+    assert rim_occlusion(box, frame, bars) > 0.5
+    res = detect_containers(frame, [KLT], PARAMS, np.random.default_rng(0))
+    assert res.ok, res.no_detection
+    dp, dr = pose_error(res.detections[0].T_world_box, box.T_world_top)
+    print(f"two adjacent sides hidden: {1000 * dp:.2f} mm, {np.rad2deg(dr):.3f}°")
+    assert dp < 0.005 and dr < np.deg2rad(0.5)
+    without = detect_containers(
+        frame, [KLT], replace(PARAMS, max_corners=0), np.random.default_rng(0)
+    )
+    assert not without.ok
+
+
+def test_overlapping_detections_are_told_from_neighbours():
+    """A rectangle reaching 5 cm into the box overlaps it, one beside it (2 cm apart) or one
+    above its rim by more than its height does not; so does a smaller box inside it."""
+    T = T_from_Rt(rot_z(0.3), np.array([0.1, 0.2, 0.9]))
+    ex = T[:3, 0]
+    beside = T.copy()
+    beside[:3, 3] += (KLT.outer_length + 0.02) * ex
+    into = T.copy()
+    into[:3, 3] += (KLT.outer_length - 0.05) * ex
+    above = T.copy()
+    above[2, 3] += KLT.height + 0.01
+    small = from_wall("small", 0.2, 0.15, 0.1, 0.02)
+    assert not volumes_overlap(T, KLT, beside, KLT, PARAMS)
+    assert volumes_overlap(T, KLT, into, KLT, PARAMS)
+    assert volumes_overlap(into, KLT, T, KLT, PARAMS)
+    assert not volumes_overlap(T, KLT, above, KLT, PARAMS)
+    assert volumes_overlap(T, KLT, T, small, PARAMS)

@@ -26,9 +26,15 @@ Stages (each a function of its own):
    counts as examined. Each tuple gives one to four initial poses (which rectangle, outer or
    inner, each edge belongs to). Beyond the paper, when no 3- or 4-tuple gives a detection (at
    about 2 m the short rim edges often blur into nothing), the longest parallel pairs alone are
-   tried: across the pair as before, along it the rim's length laid from the pair's ends.
+   tried: across the pair as before, along it the rim's length laid from the pair's ends; and
+   when they give none either, lone corners (:func:`sample_rim_corners`: two perpendicular
+   segments meeting near an end of each, as when only one long and one short rim edge
+   survive), the model laid on the corner with either edge along x, on the outer or the inner
+   rectangle.
 5. Registration: the initial poses are scored by the confidence c = |C| / |P| (model points with
-   an edge point within ε_d, P sampled once per model), the best few are refined by
+   an edge point within ε_d, P sampled once per model; the edge points near a model point are
+   looked up in a window of an image of edge point indices, :class:`Evidence`, the answer of a
+   KD-tree query without building one), the best few are refined by
    point-to-point ICP of the tuple's inliers against the rim (its closest point in closed form,
    :func:`~kittingbot.perception.icp.icp_to_rectangles`), rescored, and non-maximum
    suppression keeps one detection per container. The best ``max_final`` candidates scoring at
@@ -46,7 +52,8 @@ Stages (each a function of its own):
    container's outer size is not taken for it, and ``min_in_image`` of its rim inside the image,
    so that a smaller box cut by the image border is not taken for a part of it, and at most
    ``max_see_through`` of its rim's top face seen through (:func:`rim_see_through`), so that a
-   rectangle of edges of two neighbouring boxes is not taken for a rim.
+   rectangle of edges of two neighbouring boxes is not taken for a rim. Of two detections whose
+   boxes would overlap (:func:`volumes_overlap`), only the more confident is kept.
 
 The rim is symmetric under a 180° turn about z: the reported ``T_world_box`` has z towards the
 camera (up for a box seen from above) and x chosen with a non-negative world-x component (world
@@ -65,7 +72,6 @@ import cv2
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
-from scipy.spatial import cKDTree
 
 from kittingbot.assets.containers import ContainerModel
 from kittingbot.core.records import CameraInfo, RGBDFrame
@@ -111,10 +117,12 @@ class DetectorParams:
     this close to one plane. ``extent_tol``: segment ends may pass the rim corners by this much.
     ``max_tuples``/``max_draws``: 4-tuples examined / pair combinations drawn per model;
     ``max_tuples_3``: 3-tuples examined after them, ``max_tuples_2``: lone parallel pairs in the
-    fallback. ``max_refined``: initial poses per model refined by ICP, at most
-    ``refined_per_place`` near one place, none with a quick score below ``min_prescore``.
-    ``model_spacing``: model point spacing. ``icp_max_dist``: ICP match radius (first, last
-    iteration), ``icp_iterations`` at most. ``eps_confidence``: ε_d of the confidence.
+    fallback, ``max_corners``: lone corners after them (:func:`sample_rim_corners`; a
+    segment's end may lie up to ``corner_gap`` (past, short of) the corner). ``max_refined``:
+    initial poses per model refined by ICP, at most ``refined_per_place`` near one place, none
+    with a quick score below ``min_prescore``. ``model_spacing``: model point spacing.
+    ``icp_max_dist``: ICP match radius (first, last iteration), ``icp_iterations`` at most.
+    ``eps_confidence``: ε_d of the confidence.
     ``min_confidence``: detections below are not reported; ``max_final`` candidates with at
     least ``min_refine_confidence`` are refined before that test. ``refine_radius``: edge points
     this close to the rim join the final ICP (at most about 2 × ``max_refine_points`` of them,
@@ -126,13 +134,17 @@ class DetectorParams:
     ``nms_fraction``: detections closer than this × the outer width are one container.
     ``min_visible``: the confidence divides by at least this share of the model points even when
     fewer are visible (see :func:`confidences`). ``min_rim_support``: a detection needs at least
-    this confidence on the outer and on the inner rim rectangle separately (:func:`rim_support`).
+    this confidence on the outer and on the inner rim rectangle separately (:func:`rim_support`;
+    a closed box of the outer size reaches less than 0.2 on the inner one, true rims of seeds 7
+    and 11 at least 0.32, phantoms passing the other checks at least 0.42).
     ``min_in_image``: a detection needs this share of its rim inside the image (a box cut by the
     image border leaves its size unchecked: a smaller box there fits the visible part).
     ``max_see_through``: a detection may have at most this share of its rim's top face seen
     through (:func:`rim_see_through`; true rims of seeds 7 and 11 stay below 0.16, phantoms of
-    two boxes' edges above 0.24). ``rim_depth_tol``/``rim_iterations``: the in-plane fit of the
-    colour edges (:func:`refine_rim_in_plane`).
+    two boxes' edges above 0.24). ``overlap_margin``: of two detections overlapping by more
+    than this, the less confident is dropped (:func:`volumes_overlap`).
+    ``rim_depth_tol``/``rim_iterations``: the in-plane fit of the colour edges
+    (:func:`refine_rim_in_plane`).
 
     Tuned on twin renders (noisy PTSS frames at 1–2 m, suite seeds 7 and 11, apart from the
     benchmark's 0): Canny 20/60 instead of the edge module's 30/90 and ``min_confidence`` 0.5
@@ -151,6 +163,8 @@ class DetectorParams:
     max_tuples: int = 150
     max_tuples_3: int = 60
     max_tuples_2: int = 20
+    max_corners: int = 20
+    corner_gap: tuple[float, float] = (0.04, 0.06)
     max_draws: int = 3000
     max_refined: int = 4
     refined_per_place: int = 2
@@ -173,8 +187,9 @@ class DetectorParams:
     nms_fraction: float = 0.5
     min_visible: float = 0.6
     min_in_image: float = 0.9
-    min_rim_support: float = 0.4
+    min_rim_support: float = 0.3
     max_see_through: float = 0.2
+    overlap_margin: float = 0.02
     rim_depth_tol: float = 0.03
     rim_iterations: int = 3
     offset_range: float = 0.03
@@ -492,6 +507,69 @@ def sample_rim_tuples(
     return TupleSampling(tuple(found), tuple(examined), dup)
 
 
+def sample_rim_corners(
+    segments: Sequence[LineSegment],
+    model: ContainerModel,
+    cam_world: F64,
+    params: DetectorParams,
+) -> TupleSampling:
+    """Lone corners of the rim: two perpendicular, coplanar segments that meet near an end of
+    each, the ``max_corners`` longest pairs (the detector's last fallback, after the lone
+    pairs).
+
+    Beyond the paper: at 1.5–2 m, or with an arm over the rim, often only one long and one short
+    rim edge survive; no parallel pair exists then. A segment's end may lie up to
+    ``corner_gap[0]`` past the two lines' intersection or ``corner_gap[1]`` short of it. Each
+    corner is tried with either segment along the box's x (when the lengths allow), each edge on
+    the outer or the inner rectangle, the box on the side the segments extend to (up to 8 poses,
+    :func:`_initial_poses`).
+    """
+    n = len(segments)
+    if n < 2:
+        return TupleSampling((), (), 0)
+    D = np.array([s.direction for s in segments])
+    C = np.array([s.centre for s in segments])
+    E = np.array([[s.start, s.end] for s in segments])
+    lengths = np.array([s.length for s in segments])
+    lmax = 1 + params.segments.length_tolerance
+    past, short = params.corner_gap
+    b = D @ D.T
+    V = C[None, :, :] - C[:, None, :]  # V[i, j] = C[j] − C[i]
+    vi = np.einsum("ijk,ik->ij", V, D)  # (C[j] − C[i]) · D[i]
+    vj = np.einsum("ijk,jk->ij", V, D)  # (C[j] − C[i]) · D[j]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        den = 1.0 - b**2
+        s_i = (vi - b * vj) / den  # intersection along i from its centre
+        s_j = (b * vi - vj) / den  # along j from its centre
+    normal = np.cross(D[:, None, :], D[None, :, :])
+    gap = np.abs(np.einsum("ijk,ijk->ij", V, normal)) / np.maximum(
+        np.linalg.norm(normal, axis=2), 1e-9
+    )
+    half = lengths / 2
+    near_end_i = (np.abs(s_i) > half[:, None] - past) & (np.abs(s_i) < half[:, None] + short)
+    near_end_j = (np.abs(s_j) > half[None, :] - past) & (np.abs(s_j) < half[None, :] + short)
+    ok = (
+        np.triu(np.abs(b) < np.sin(np.deg2rad(params.angle_tol_deg)), 1)
+        & (gap < params.plane_tol)
+        & near_end_i
+        & near_end_j
+    )
+    pairs = sorted(zip(*np.nonzero(ok), strict=True), key=lambda ij: -lengths[list(ij)].sum())
+    found: list[RimTuple] = []
+    examined: list[tuple[int, ...]] = []
+    for i, j in pairs[: params.max_corners]:
+        key = (int(i), int(j))
+        examined.append(key)
+        Ts = [
+            _initial_poses((a,), (c,), C, D, E, model, cam_world, params)
+            for a, c in (key, key[::-1])
+            if lengths[a] <= lmax * model.outer_length and lengths[c] <= lmax * model.outer_width
+        ]
+        if Ts and sum(T.shape[0] for T in Ts):
+            found.append(RimTuple(segments=key, Ts_world_box=np.concatenate(Ts)))
+    return TupleSampling(tuple(found), tuple(examined), 0)
+
+
 def _lone_pair_tuples(
     along_x: list[tuple[int, int]],
     along_y: list[tuple[int, int]],
@@ -612,18 +690,20 @@ def _initial_poses(
         xs = [xy[0] + sgn * w / 2 for w in (model.outer_length, model.inner_length)]
     hx = model.outer_length / 2 + params.extent_tol
     hy = model.outer_width / 2 + params.extent_tol
+    # Segment ends along x (y) relative to o; they may not run far past the rim's corners.
+    ends_x = (E[list(pair_x)] - o) @ ex
+    ends_y = (E[list(pair_y)] - o) @ ey
+    dz = float(np.mean(local[:, 2]))
     out = []
     for x in xs:
+        if np.abs(ends_x - x).max() > hx:
+            continue
         for y in ys:
-            centre = o + x * ex + y * ey + float(np.mean(local[:, 2])) * ez
-            # Segment ends may not run far past the rim's corners.
-            if np.any(np.abs((E[list(pair_x)] - centre) @ ex) > hx) or np.any(
-                np.abs((E[list(pair_y)] - centre) @ ey) > hy
-            ):
+            if np.abs(ends_y - y).max() > hy:
                 continue
             T = np.eye(4)
             T[:3, :3] = R
-            T[:3, 3] = centre
+            T[:3, 3] = o + x * ex + y * ey + dz * ez
             out.append(T)
     return np.array(out) if out else np.zeros((0, 4, 4))
 
@@ -634,15 +714,40 @@ def _initial_poses(
 
 @dataclass(frozen=True)
 class Evidence:
-    """What a pose hypothesis is scored against: the KD-tree of the frame's edge points (world)
-    and the depth image (h, w) in m with its intrinsics and ``T_cam_world`` (4, 4), to tell
-    which model points are hidden behind something nearer (see :func:`confidences`)."""
+    """What a pose hypothesis is scored against: the frame's edge points in the camera frame
+    (n, 3) in m with an image (h, w) int32 of their indices at their pixels (−1 elsewhere), and
+    the depth image (h, w) in m with its intrinsics and ``T_cam_world`` (4, 4), to tell which
+    model points are hidden behind something nearer (see :func:`confidences`). Built by
+    :func:`make_evidence`."""
 
-    edge_tree: cKDTree
+    points_cam: F64
+    index_image: NDArray[np.int32]
     depth: NDArray[np.float32]
     info: CameraInfo
     T_cam_world: F64
     params: DetectorParams
+
+
+def make_evidence(
+    frame: RGBDFrame,
+    edges: EdgePoints,
+    params: DetectorParams,
+    idx: NDArray[np.int64] | None = None,
+) -> Evidence:
+    """The :class:`Evidence` of the edge points ``idx`` (all when None) of ``frame``."""
+    pick = slice(None) if idx is None else idx
+    T_cam_world = invert(frame.T_world_cam)
+    uv = edges.pixels[pick]
+    index = np.full(frame.depth.shape, -1, dtype=np.int32)
+    index[uv[:, 1], uv[:, 0]] = np.arange(uv.shape[0], dtype=np.int32)
+    return Evidence(
+        np.ascontiguousarray(transform_points(T_cam_world, edges.points_world[pick])),
+        index,
+        frame.depth,
+        frame.info,
+        T_cam_world,
+        params,
+    )
 
 
 def confidence(T_world_box: F64, cloud: ModelCloud, evidence: Evidence) -> float:
@@ -652,49 +757,76 @@ def confidence(T_world_box: F64, cloud: ModelCloud, evidence: Evidence) -> float
 
 
 @njit(cache=True)
-def _pose_points_kernel(
+def _confidence_kernel(
     Ts_world_box: F64,
     points_box: F64,
     T_cam_world: F64,
     depth: NDArray[np.float32],
+    index_image: NDArray[np.int32],
+    points_cam: F64,
     fx: float,
     fy: float,
     cx: float,
     cy: float,
     jump_a: float,
     jump_b: float,
-    p_world: F64,
+    eps: float,
+    hit: NDArray[np.bool_],
     hidden: NDArray[np.bool_],
 ) -> None:
-    """Model points of each pose in world (k·m, 3) and whether the camera cannot see them
-    (outside the image, behind it, or measured nearer by more than τ(z) = a + b z²)."""
+    """For each pose (k) and model point (m): whether the camera cannot see it (outside the
+    image, behind it, or measured nearer by more than τ(z) = a + b z²) and whether an edge point
+    lies within ``eps`` of it (both (k, m)).
+
+    The edge points within ``eps`` of a point p project within fx · eps · √(p_z² + p_x²) /
+    ((p_z − eps) p_z) pixels of it along u (likewise along v), so only the index image's window
+    of that size is searched: the same answer as a KD-tree query, without building one.
+    """
     h, w = depth.shape
     k, m = Ts_world_box.shape[0], points_box.shape[0]
+    eps2 = eps * eps
+    T = np.empty((4, 4))
     for i in range(k):
-        T = Ts_world_box[i]
+        T[:, :] = T_cam_world @ Ts_world_box[i]
         for j in range(m):
-            q = i * m + j
-            for r in range(3):
-                p_world[q, r] = (
-                    T[r, 0] * points_box[j, 0]
-                    + T[r, 1] * points_box[j, 1]
-                    + T[r, 2] * points_box[j, 2]
-                    + T[r, 3]
-                )
-            x, y, z = p_world[q, 0], p_world[q, 1], p_world[q, 2]
-            pz = T_cam_world[2, 0] * x + T_cam_world[2, 1] * y + T_cam_world[2, 2] * z
-            pz += T_cam_world[2, 3]
-            hidden[q] = True
+            hit[i, j] = False
+            hidden[i, j] = True
+            bx, by, bz = points_box[j, 0], points_box[j, 1], points_box[j, 2]
+            pz = T[2, 0] * bx + T[2, 1] * by + T[2, 2] * bz + T[2, 3]
             if pz <= 0.0:
                 continue
-            px = T_cam_world[0, 0] * x + T_cam_world[0, 1] * y + T_cam_world[0, 2] * z
-            py = T_cam_world[1, 0] * x + T_cam_world[1, 1] * y + T_cam_world[1, 2] * z
-            u = np.round(fx * (px + T_cam_world[0, 3]) / pz + cx)
-            v = np.round(fy * (py + T_cam_world[1, 3]) / pz + cy)
+            px = T[0, 0] * bx + T[0, 1] * by + T[0, 2] * bz + T[0, 3]
+            py = T[1, 0] * bx + T[1, 1] * by + T[1, 2] * bz + T[1, 3]
+            uf = fx * px / pz + cx
+            vf = fy * py / pz + cy
+            u = np.round(uf)
+            v = np.round(vf)
             if u < 0 or u >= w or v < 0 or v >= h:
                 continue
             zm = depth[int(v), int(u)]
-            hidden[q] = zm < pz - (jump_a + jump_b * pz * pz)
+            hidden[i, j] = zm < pz - (jump_a + jump_b * pz * pz)
+            if hidden[i, j]:
+                continue
+            near = max(pz - eps, 1e-6) * pz
+            ru = fx * eps * np.sqrt(pz * pz + px * px) / near + 1e-6
+            rv = fy * eps * np.sqrt(pz * pz + py * py) / near + 1e-6
+            u0, u1 = max(int(np.ceil(uf - ru)), 0), min(int(np.floor(uf + ru)), w - 1)
+            v0, v1 = max(int(np.ceil(vf - rv)), 0), min(int(np.floor(vf + rv)), h - 1)
+            found = False
+            for vv in range(v0, v1 + 1):
+                for uu in range(u0, u1 + 1):
+                    q = index_image[vv, uu]
+                    if q < 0:
+                        continue
+                    dx = points_cam[q, 0] - px
+                    dy = points_cam[q, 1] - py
+                    dz = points_cam[q, 2] - pz
+                    if dx * dx + dy * dy + dz * dz < eps2:
+                        found = True
+                        break
+                if found:
+                    break
+            hit[i, j] = found
 
 
 def confidences(Ts_world_box: F64, points_box: F64, evidence: Evidence, eps: float) -> F64:
@@ -708,27 +840,27 @@ def confidences(Ts_world_box: F64, points_box: F64, evidence: Evidence, eps: flo
     """
     k, m = Ts_world_box.shape[0], points_box.shape[0]
     info, prm = evidence.info, evidence.params
-    p = np.empty((k * m, 3))
-    hidden = np.empty(k * m, dtype=np.bool_)
-    _pose_points_kernel(
+    hit = np.empty((k, m), dtype=np.bool_)
+    hidden = np.empty((k, m), dtype=np.bool_)
+    _confidence_kernel(
         np.ascontiguousarray(Ts_world_box, dtype=np.float64),
         np.ascontiguousarray(points_box, dtype=np.float64),
         evidence.T_cam_world,
         evidence.depth,
+        evidence.index_image,
+        evidence.points_cam,
         info.fx,
         info.fy,
         info.cx,
         info.cy,
         prm.edges.jump_abs,
         prm.edges.jump_quad,
-        p,
+        eps,
+        hit,
         hidden,
     )
-    d, _ = evidence.edge_tree.query(p, distance_upper_bound=eps)
-    hit = np.isfinite(d).reshape(k, m)
-    hidden = hidden.reshape(k, m)
     n_vis = (~hidden).sum(axis=1)
-    n_hit = (hit & ~hidden).sum(axis=1)
+    n_hit = hit.sum(axis=1)
     return n_hit / np.maximum(n_vis, max(prm.min_visible * m, 1.0))
 
 
@@ -1220,7 +1352,7 @@ def detect_containers(
     lines = detect_lines(points_fit, params.lines, rng)
     t_lines = time.perf_counter()
 
-    evidence = Evidence(cKDTree(points), frame.depth, info, invert(frame.T_world_cam), params)
+    evidence = make_evidence(frame, edges, params, ds)
     cam = frame.T_world_cam[:3, 3]
     seg_params = params.segments
     all_segments: list[LineSegment] = []
@@ -1257,12 +1389,18 @@ def detect_containers(
             times_partial,
         )
     final = _final_detections(candidates, frame, edges, evidence, params)
-    if not final.detections:
-        # Fallback: lone parallel pairs of rim edges (see sample_rim_tuples).
+    # Fallbacks (module docstring): lone parallel pairs of rim edges, then lone corners.
+    for corners in (False, True):
+        if final.detections:
+            break
         fallback: list[_Candidate] = []
         for model, pool, cloud in pools:
             ts = time.perf_counter()
-            sampling = sample_rim_tuples(pool, model, cam, params, rng, lone_pairs=True)
+            sampling = (
+                sample_rim_corners(pool, model, cam, params)
+                if corners
+                else sample_rim_tuples(pool, model, cam, params, rng, lone_pairs=True)
+            )
             t_tuples += time.perf_counter() - ts
             n_tuples += len(sampling.examined)
             fallback += register_candidates(sampling.tuples, pool, points, cloud, evidence, params)
@@ -1311,11 +1449,49 @@ def detect_containers(
             n_tuples,
             times,
         )
-    dets = final.detections
-    order = np.argsort([-d.confidence for d in dets], kind="stable")
-    return ContainerDetectionResult(
-        tuple(dets[i] for i in order), None, edges, tuple(all_segments), n_tuples, times
-    )
+    by_name = {m.name: m for m in fitting}
+    kept: list[ContainerDetection] = []
+    for det in sorted(final.detections, key=lambda d: -d.confidence):
+        model = by_name[det.model_name]
+        if not any(
+            volumes_overlap(det.T_world_box, model, k.T_world_box, by_name[k.model_name], params)
+            for k in kept
+        ):
+            kept.append(det)
+    return ContainerDetectionResult(tuple(kept), None, edges, tuple(all_segments), n_tuples, times)
+
+
+def volumes_overlap(
+    T_world_a: F64,
+    model_a: ContainerModel,
+    T_world_b: F64,
+    model_b: ContainerModel,
+    params: DetectorParams,
+) -> bool:
+    """True if two detected containers would occupy the same space: a point of either's outer
+    rim lies inside the other's box (its outer rectangle shrunk by ``overlap_margin``, from the
+    rim down to its floor).
+
+    Beyond the paper: a rectangle of edges of two neighbouring boxes (a rim edge of each, as when
+    a smaller box stands beside the container, its long side as long as the container's short
+    one) can pass every check of its own; but it overlaps the container, and two solid boxes
+    never do, so the less confident of two overlapping detections is dropped.
+    """
+    for T_a, m_a, T_b, m_b in (
+        (T_world_a, model_a, T_world_b, model_b),
+        (T_world_b, model_b, T_world_a, model_a),
+    ):
+        cloud = model_cloud(m_b, params.model_spacing)
+        p = transform_points(invert(T_a) @ T_b, cloud.points_box[: cloud.n_outer])
+        inside = (
+            (np.abs(p[:, 0]) < m_a.outer_length / 2 - params.overlap_margin)
+            & (np.abs(p[:, 1]) < m_a.outer_width / 2 - params.overlap_margin)
+            & (p[:, 2] > -m_a.height)
+            & (p[:, 2] < m_b.height)
+        )
+        if inside.any():
+            return True
+    return False
 
 
 @dataclass(frozen=True)
@@ -1356,11 +1532,12 @@ def _final_detections(
             continue
         n_final += 1
         cloud = model_cloud(cand.model, params.model_spacing)
-        T, rms, n_pts = refine_with_edges(cand.T_world_box, cloud, edges.points_world, params)
+        near = edges_near(edges, cand.T_world_box, cand.model)
+        T, rms, n_pts = refine_with_edges(cand.T_world_box, cloud, near.points_world, params)
         T = resolve_wall_shift(T, cloud, evidence)
         T, _ = refine_rim_plane(T, cand.model, frame, params)
-        T = search_rim_offset(T, cand.model, frame, edges, params)
-        T, _ = refine_rim_in_plane(T, cand.model, frame, edges, params)
+        T = search_rim_offset(T, cand.model, frame, near, params)
+        T, _ = refine_rim_in_plane(T, cand.model, frame, near, params)
         conf = confidence(T, cloud, evidence)
         if conf < params.min_confidence:
             best_low = max(best_low, conf)
@@ -1384,6 +1561,19 @@ def _final_detections(
         )
         widths.append(cand.model.outer_width)
     return _FinalStage(tuple(detections), best_low, n_rejected)
+
+
+def edges_near(
+    edges: EdgePoints, T_world_box: F64, model: ContainerModel, margin: float = 0.1
+) -> EdgePoints:
+    """The edge points within the rim's half diagonal plus ``margin`` (m) of its centre: all
+    that the final refinements of a candidate can use (its pose moves by centimetres at most)."""
+    r = 0.5 * float(np.hypot(model.outer_length, model.outer_width)) + margin
+    d = edges.points_world - T_world_box[:3, 3]
+    keep = np.einsum("ij,ij->i", d, d) < r * r
+    return EdgePoints(
+        edges.points_world[keep], edges.pixels[keep], edges.kinds[keep], edges.T_world_cam
+    )
 
 
 def _empty(

@@ -304,7 +304,9 @@ def _plane_at_centre(
 
 @njit(cache=True)
 def _fit_depth_kernel(
-    z: F64,
+    z: NDArray[np.floating],
+    z_min: float,
+    z_max: float,
     vs: NDArray[np.int64],
     us: NDArray[np.int64],
     z_ref: F64,
@@ -315,8 +317,9 @@ def _fit_depth_kernel(
     out: F64,
 ) -> None:
     """Depth of each pixel (vs[k], us[k]) from a least-squares plane z = c0 + c1 du + c2 dv over
-    the valid window depths within τ(z_ref) = a + b z_ref² of ``z_ref[k]``, refitted once
-    without residuals beyond 2.5 × their RMS; ``out[k]`` keeps ``z_ref[k]`` with too few."""
+    the valid window depths (in (z_min, z_max)) within τ(z_ref) = a + b z_ref² of ``z_ref[k]``,
+    refitted once without residuals beyond 2.5 × their RMS; ``out[k]`` keeps ``z_ref[k]`` with
+    too few."""
     h, w = z.shape
     nmax = (2 * r + 1) ** 2
     du = np.empty(nmax)
@@ -332,8 +335,8 @@ def _fit_depth_kernel(
         n = 0
         for i in range(max(vs[k] - r, 0), min(vs[k] + r + 1, h)):
             for j in range(max(us[k] - r, 0), min(us[k] + r + 1, w)):
-                zij = z[i, j]
-                if np.isfinite(zij) and abs(zij - zr) < tau:
+                zij = np.float64(z[i, j])
+                if z_min < zij < z_max and abs(zij - zr) < tau:
                     du[n] = j - us[k]
                     dv[n] = i - vs[k]
                     zz[n] = zij - zr
@@ -371,11 +374,11 @@ def smoothed_points(
     T_cam_world = invert(frame.T_world_cam)
     z_ref = transform_points(T_cam_world, edges.points_world[idx])[:, 2]
     uv = edges.pixels[idx]
-    depth = frame.depth.astype(np.float64)
-    depth[~((depth > params.z_min) & (depth < params.z_max))] = np.nan
     zz = np.empty(idx.size)
     _fit_depth_kernel(
-        depth,
+        np.ascontiguousarray(frame.depth),
+        params.z_min,
+        params.z_max,
         np.ascontiguousarray(uv[:, 1]),
         np.ascontiguousarray(uv[:, 0]),
         np.ascontiguousarray(z_ref),
@@ -392,6 +395,32 @@ def smoothed_points(
     return transform_points(frame.T_world_cam, p_cam)
 
 
+@njit(cache=True)
+def _colour_depth_kernel(
+    z: F64, touch: BoolImage, vs: NDArray[np.int64], us: NDArray[np.int64], out: F64
+) -> None:
+    """Depth of each colour edge pixel (vs[k], us[k]): its own, or the nearest valid depth of
+    its 3 × 3 neighbourhood (inf if none) when it has none or a discontinuity touches that
+    neighbourhood (z: (h, w) in m, NaN invalid)."""
+    h, w = z.shape
+    for k in range(vs.size):
+        v, u = vs[k], us[k]
+        v0, v1, u0, u1 = max(v - 1, 0), min(v + 2, h), max(u - 1, 0), min(u + 2, w)
+        snap = not np.isfinite(z[v, u])
+        for i in range(v0, v1):
+            for j in range(u0, u1):
+                snap = snap or touch[i, j]
+        if not snap:
+            out[k] = z[v, u]
+            continue
+        best = np.inf
+        for i in range(v0, v1):
+            for j in range(u0, u1):
+                if np.isfinite(z[i, j]) and z[i, j] < best:
+                    best = z[i, j]
+        out[k] = best
+
+
 def detect_edges(frame: RGBDFrame, params: EdgeParams) -> EdgePoints:
     """Union of colour, occluding, convex and concave edges of ``frame`` as 3-D points in world."""
     depth = frame.depth
@@ -401,12 +430,9 @@ def detect_edges(frame: RGBDFrame, params: EdgeParams) -> EdgePoints:
     canny = color_edges(frame.color, params)
     # A colour edge beside a discontinuity (or on a hole) takes the nearest depth around it.
     vc, uc = np.nonzero(canny)
-    zc = z[vc, uc]
-    snap = (cv2.dilate(touch.view(np.uint8), np.ones((3, 3), np.uint8)) > 0) | ~valid
-    s = snap[vc, uc]
-    z_inf = np.where(valid, depth, np.inf).astype(np.float32)
-    zc[s] = cv2.erode(z_inf, np.ones((3, 3), np.uint8))[vc[s], uc[s]]
-    color_ok = zc < params.z_max  # no valid depth around (the border reads +max)
+    zc = np.empty(vc.size)
+    _colour_depth_kernel(z, touch, vc, uc, zc)
+    color_ok = zc < params.z_max  # no valid depth around
     convex, concave = crease_edges(z, frame.info, params)
     k = 2 * params.crease_stride * (params.curvature_radius + params.smooth_radius) + 1
     near_jump = cv2.dilate(touch.view(np.uint8), np.ones((k, k), np.uint8)).view(np.bool_)

@@ -112,12 +112,12 @@ def _count_inliers(X: F64, Y: F64, Z: F64, p0: F64, dirs: F64, eps2: float) -> I
 
 
 @njit(cache=True)
-def _gather(points: F64, idx: I64, X: F64, Y: F64, Z: F64) -> None:
-    """Coordinates of ``points[idx]`` into X, Y, Z (each at least idx.size long)."""
+def _gather(AX: F64, AY: F64, AZ: F64, idx: I64, X: F64, Y: F64, Z: F64) -> None:
+    """Coordinates ``AX[idx]``, ``AY[idx]``, ``AZ[idx]`` into X, Y, Z (each ≥ idx.size long)."""
     for k in range(idx.size):
-        X[k] = points[idx[k], 0]
-        Y[k] = points[idx[k], 1]
-        Z[k] = points[idx[k], 2]
+        X[k] = AX[idx[k]]
+        Y[k] = AY[idx[k]]
+        Z[k] = AZ[idx[k]]
 
 
 def fit_line(points: F64) -> tuple[F64, F64]:
@@ -188,6 +188,10 @@ def _ransac_kernel(
     line_d = np.zeros((max_lines, 3))
     act = np.arange(n)
     na = n
+    # Coordinates of the active points, compacted with ``act`` (contiguous passes).
+    AX = np.ascontiguousarray(points[:, 0])
+    AY = np.ascontiguousarray(points[:, 1])
+    AZ = np.ascontiguousarray(points[:, 2])
     eps2 = eps * eps
     hp = np.zeros((n_hyp, 3))
     hd = np.zeros((n_hyp, 3))
@@ -195,7 +199,7 @@ def _ransac_kernel(
     X = np.empty(n)
     Y = np.empty(n)
     Z = np.empty(n)
-    inl = np.zeros(n, dtype=np.bool_)
+    inl = np.zeros(n, dtype=np.bool_)  # per active position
     n_lines = 0
     c = np.zeros(3)
     d = np.zeros(3)
@@ -208,13 +212,12 @@ def _ransac_kernel(
         for t in range(8 * n_hyp):
             if nh == n_hyp:
                 break
-            a = points[act[int(u[2 * t] * na)]]
-            b = points[act[int(u[2 * t + 1] * na)]]
-            v = b - a
-            length = np.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+            ia, ib = int(u[2 * t] * na), int(u[2 * t + 1] * na)
+            v0, v1, v2 = AX[ib] - AX[ia], AY[ib] - AY[ia], AZ[ib] - AZ[ia]
+            length = np.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
             if dmin < length < dmax:
-                hp[nh] = a
-                hd[nh] = v / length
+                hp[nh, 0], hp[nh, 1], hp[nh, 2] = AX[ia], AY[ia], AZ[ia]
+                hd[nh, 0], hd[nh, 1], hd[nh, 2] = v0 / length, v1 / length, v2 / length
                 nh += 1
         if nh == 0:
             fails += 1
@@ -223,31 +226,30 @@ def _ransac_kernel(
         top = np.arange(nh)
         if na > preview:
             for k in range(preview):
-                sub[k] = act[int(u[16 * n_hyp + k] * na)]
-            _gather(points, sub[:preview], X, Y, Z)
+                sub[k] = int(u[16 * n_hyp + k] * na)
+            _gather(AX, AY, AZ, sub[:preview], X, Y, Z)
             cnt = _count_inliers(X[:preview], Y[:preview], Z[:preview], hp[:nh], hd[:nh], eps2)
             top = np.argsort(-cnt)[:n_verified]
         if na > verify:
             for k in range(verify):
-                sub[k] = act[int(u[16 * n_hyp + preview + k] * na)]
-            _gather(points, sub[:verify], X, Y, Z)
+                sub[k] = int(u[16 * n_hyp + preview + k] * na)
+            _gather(AX, AY, AZ, sub[:verify], X, Y, Z)
             cnt = _count_inliers(X[:verify], Y[:verify], Z[:verify], hp[top], hd[top], eps2)
             k_best = top[int(np.argmax(cnt))]
             if cnt.max() * na < min_inliers * verify * 0.5:
                 fails += 1
                 continue
         else:
-            _gather(points, act[:na], X, Y, Z)
-            cnt = _count_inliers(X[:na], Y[:na], Z[:na], hp[top], hd[top], eps2)
+            cnt = _count_inliers(AX[:na], AY[:na], AZ[:na], hp[top], hd[top], eps2)
             k_best = top[int(np.argmax(cnt))]
         c[:] = hp[k_best]
         d[:] = hd[k_best]
-        m = _mark_within(points, act, na, c, d, eps2, inl)
+        m = _mark_within(AX, AY, AZ, na, c, d, eps2, inl)
         for _ in range(refits):
             if m < 2:
                 break
-            _fit_line_marked(points, act, na, inl, c, d)
-            m = _mark_within(points, act, na, c, d, eps2, inl)
+            _fit_line_marked(AX, AY, AZ, na, inl, c, d)
+            m = _mark_within(AX, AY, AZ, na, c, d, eps2, inl)
         if m < min_inliers:
             fails += 1
             continue
@@ -256,10 +258,11 @@ def _ransac_kernel(
         j = 0
         for i in range(na):
             q = act[i]
-            if inl[q]:
+            if inl[i]:
                 label[q] = n_lines
             else:
                 act[j] = q
+                AX[j], AY[j], AZ[j] = AX[i], AY[i], AZ[i]
                 j += 1
         na = j
         line_p[n_lines] = c
@@ -270,39 +273,39 @@ def _ransac_kernel(
 
 @njit(cache=True)
 def _mark_within(
-    points: F64, act: I64, na: int, c: F64, d: F64, eps2: float, inl: NDArray[np.bool_]
+    AX: F64, AY: F64, AZ: F64, na: int, c: F64, d: F64, eps2: float, inl: NDArray[np.bool_]
 ) -> int:
-    """Set ``inl[q]`` for the active points q = act[:na] within sqrt(eps2) of the line (c, d);
-    returns how many."""
+    """Set ``inl[i]`` for the first ``na`` points (AX, AY, AZ)[i] within sqrt(eps2) of the line
+    (c, d); returns how many."""
     m = 0
     for i in range(na):
-        q = act[i]
-        vx, vy, vz = points[q, 0] - c[0], points[q, 1] - c[1], points[q, 2] - c[2]
+        vx, vy, vz = AX[i] - c[0], AY[i] - c[1], AZ[i] - c[2]
         t = vx * d[0] + vy * d[1] + vz * d[2]
         r0, r1, r2 = vx - t * d[0], vy - t * d[1], vz - t * d[2]
-        inl[q] = r0 * r0 + r1 * r1 + r2 * r2 < eps2
-        m += inl[q]
+        inl[i] = r0 * r0 + r1 * r1 + r2 * r2 < eps2
+        m += inl[i]
     return m
 
 
 @njit(cache=True)
 def _fit_line_marked(
-    points: F64, act: I64, na: int, inl: NDArray[np.bool_], c: F64, d: F64
+    AX: F64, AY: F64, AZ: F64, na: int, inl: NDArray[np.bool_], c: F64, d: F64
 ) -> None:
-    """Least-squares line (centroid ``c``, direction ``d``) of the marked active points."""
+    """Least-squares line (centroid ``c``, direction ``d``) of the marked first ``na`` points."""
     k = 0
     c[:] = 0.0
     for i in range(na):
-        q = act[i]
-        if inl[q]:
-            c += points[q]
+        if inl[i]:
+            c[0] += AX[i]
+            c[1] += AY[i]
+            c[2] += AZ[i]
             k += 1
     c /= k
     cov = np.zeros((3, 3))
+    v = np.zeros(3)
     for i in range(na):
-        q = act[i]
-        if inl[q]:
-            v = points[q] - c
+        if inl[i]:
+            v[0], v[1], v[2] = AX[i] - c[0], AY[i] - c[1], AZ[i] - c[2]
             for a in range(3):
                 for b in range(3):
                     cov[a, b] += v[a] * v[b]
@@ -345,6 +348,106 @@ def detect_lines(points: F64, params: LineParams, rng: np.random.Generator) -> t
     )
 
 
+@njit(cache=True)
+def _split_kernel(
+    points: F64,
+    idx: I64,
+    bounds: I64,
+    line_p: F64,
+    line_d: F64,
+    max_gap: float,
+    min_count: int,
+) -> tuple[I64, I64, F64, F64, F64]:
+    """Connected segments of the lines whose inliers are ``idx[bounds[k]:bounds[k + 1]]``.
+
+    Returns the inliers sorted along each line (same layout as ``idx``), and per segment: its
+    line and its range in that array (n_seg, 3), its centroid and unit principal direction
+    (n_seg, 3) each, and the extent (n_seg, 2) of its points along that direction.
+    """
+    n_lines = bounds.size - 1
+    out = np.empty(idx.size, dtype=np.int64)
+    info = np.empty((idx.size, 3), dtype=np.int64)
+    cs = np.empty((idx.size, 3))
+    ds = np.empty((idx.size, 3))
+    ext = np.empty((idx.size, 2))
+    c = np.zeros(3)
+    d = np.zeros(3)
+    n_seg = 0
+    for k in range(n_lines):
+        a, b = bounds[k], bounds[k + 1]
+        m = b - a
+        if m == 0:
+            continue
+        t = np.empty(m)
+        for i in range(m):
+            q = idx[a + i]
+            t[i] = (
+                (points[q, 0] - line_p[k, 0]) * line_d[k, 0]
+                + (points[q, 1] - line_p[k, 1]) * line_d[k, 1]
+                + (points[q, 2] - line_p[k, 2]) * line_d[k, 2]
+            )
+        order = np.argsort(t)
+        for i in range(m):
+            out[a + i] = idx[a + order[i]]
+        s0 = 0
+        for i in range(1, m + 1):
+            if i < m and t[order[i]] - t[order[i - 1]] <= max_gap:
+                continue
+            if i - s0 >= min_count:
+                part = out[a + s0 : a + i]
+                _fit_line_kernel(points, part, c, d)
+                if d[0] * line_d[k, 0] + d[1] * line_d[k, 1] + d[2] * line_d[k, 2] < 0:
+                    d[:] = -d
+                lo, hi = np.inf, -np.inf
+                for q in part:
+                    sq = (
+                        (points[q, 0] - c[0]) * d[0]
+                        + (points[q, 1] - c[1]) * d[1]
+                        + (points[q, 2] - c[2]) * d[2]
+                    )
+                    lo = min(lo, sq)
+                    hi = max(hi, sq)
+                info[n_seg, 0] = k
+                info[n_seg, 1] = a + s0
+                info[n_seg, 2] = a + i
+                cs[n_seg] = c
+                ds[n_seg] = d
+                ext[n_seg, 0] = lo
+                ext[n_seg, 1] = hi
+                n_seg += 1
+            s0 = i
+    return out, info[:n_seg], cs[:n_seg], ds[:n_seg], ext[:n_seg]
+
+
+def _split_lines(
+    points: F64, lines: tuple[Line3D, ...], max_gap: float, min_inliers: int, first_index: int
+) -> list[LineSegment]:
+    """:func:`split_line` of several lines at once; line k gets ``line_index`` first_index + k."""
+    if not lines:
+        return []
+    idx = np.concatenate([ln.inliers for ln in lines]).astype(np.int64)
+    bounds = np.concatenate([[0], np.cumsum([ln.inliers.size for ln in lines])]).astype(np.int64)
+    srt, info, cs, ds, ext = _split_kernel(
+        np.ascontiguousarray(points, dtype=np.float64),
+        idx,
+        bounds,
+        np.array([ln.point for ln in lines], dtype=np.float64),
+        np.array([ln.direction for ln in lines], dtype=np.float64),
+        max_gap,
+        max(min_inliers, 2),
+    )
+    return [
+        LineSegment(
+            start=cs[i] + ext[i, 0] * ds[i],
+            end=cs[i] + ext[i, 1] * ds[i],
+            direction=ds[i].copy(),
+            inliers=srt[info[i, 1] : info[i, 2]],
+            line_index=first_index + int(info[i, 0]),
+        )
+        for i in range(info.shape[0])
+    ]
+
+
 def split_line(
     points: F64, line: Line3D, max_gap: float, min_inliers: int, line_index: int = 0
 ) -> list[LineSegment]:
@@ -352,30 +455,7 @@ def split_line(
     more than ``max_gap`` (m) apart, drop clusters with fewer than ``min_inliers`` points, and refit
     each remaining cluster by least squares.
     """
-    idx = line.inliers
-    t = (points[idx] - line.point) @ line.direction
-    order = np.argsort(t)
-    idx, t = idx[order], t[order]
-    cuts = np.flatnonzero(np.diff(t) > max_gap) + 1
-    out: list[LineSegment] = []
-    for part in np.split(np.arange(idx.size), cuts):
-        if part.size < max(min_inliers, 2):
-            continue
-        pi = idx[part]
-        c, d = fit_line(points[pi])
-        if d @ line.direction < 0:
-            d = -d
-        s = (points[pi] - c) @ d
-        out.append(
-            LineSegment(
-                start=c + s.min() * d,
-                end=c + s.max() * d,
-                direction=d,
-                inliers=pi,
-                line_index=line_index,
-            )
-        )
-    return out
+    return _split_lines(points, (line,), max_gap, min_inliers, line_index)
 
 
 @dataclass(frozen=True)
@@ -399,11 +479,7 @@ def connected_segments(
     points: F64, lines: tuple[Line3D, ...], params: SegmentParams
 ) -> tuple[LineSegment, ...]:
     """All lines split into connected segments (:func:`split_line`), duplicates merged."""
-    segs = [
-        seg
-        for k, line in enumerate(lines)
-        for seg in split_line(points, line, params.max_gap, params.min_inliers, k)
-    ]
+    segs = _split_lines(points, lines, params.max_gap, params.min_inliers, 0)
     return tuple(merge_segments(points, segs, params.merge_dist, params.merge_angle_deg))
 
 
@@ -453,9 +529,14 @@ def merge_segments(
     segs = sorted(segments, key=lambda s: -s.length)
     same = _same_edge_matrix(segs, dist, float(np.cos(np.deg2rad(angle_deg))))
     groups: dict[int, list[int]] = {}
+    is_rep = np.zeros(len(segs), dtype=bool)
     for k in range(len(segs)):
-        rep = next((g for g in groups if same[g, k]), None)
-        groups.setdefault(k if rep is None else rep, []).append(k)
+        reps = np.flatnonzero(is_rep[:k] & same[:k, k])  # groups in order of creation
+        if reps.size:
+            groups[int(reps[0])].append(k)
+        else:
+            groups[k] = [k]
+            is_rep[k] = True
     out: list[LineSegment] = []
     for g, members in groups.items():
         o = segs[g]
