@@ -162,3 +162,23 @@ def test_robot_points_are_removed_before_they_become_obstacles():
     elsewhere = np.array([[1.5, 1.5, 0.5], [0.9, -0.8, 1.2]])
     kept = remove_robot_points(m, q, T, np.concatenate([on_arm, on_base, elsewhere]))
     np.testing.assert_allclose(kept, elsewhere)
+
+
+def test_points_on_a_held_part_are_removed_with_the_robot():
+    from pathlib import Path
+
+    from kittingbot.planning.collision import remove_robot_points
+    from kittingbot.planning.kinematics import fk_tip
+    from kittingbot.planning.robot_model import load_mjcf
+
+    m = load_mjcf(Path(__file__).parent / "data" / "arm7.xml", "pedestal", "tcp")
+    T = np.eye(4)
+    q = np.array([0.3, 0.5, 0.0, -1.0, 0.0, 0.8, 0.0])
+    held = np.array([[0.0, 0.0, 0.10, 0.05]])  # 10 cm beyond the tip, 5 cm radius
+    T_tip = fk_tip(m, q, T)
+    on_part = (T_tip @ np.array([0.0, 0.02, 0.12, 1.0]))[:3]
+    beyond = (T_tip @ np.array([0.0, 0.0, 0.25, 1.0]))[:3]
+    pts = np.stack([on_part, beyond])
+    np.testing.assert_allclose(remove_robot_points(m, q, T, pts), pts)  # not the robot's own
+    kept = remove_robot_points(m, q, T, pts, attached_spheres_tip=held)
+    np.testing.assert_allclose(kept, beyond[None])

@@ -423,20 +423,33 @@ def primitive_distances(prims: Primitives, points: F64) -> F64:
 
 
 def remove_robot_points(
-    model: RobotModel, q: F64, T_world_root: F64, points_world: F64, padding: float = 0.03
+    model: RobotModel,
+    q: F64,
+    T_world_root: F64,
+    points_world: F64,
+    padding: float = 0.03,
+    attached_spheres_tip: F64 | None = None,
 ) -> F64:
     """Points (m, 3) in world with those on the robot itself removed: inside a collision sphere
-    of the arm at configuration ``q`` (n,) or inside one of its static shapes (base, pole, kit
-    boxes), each grown by ``padding`` m. Sensor clouds see the robot; the planner knows it
-    already (spheres and analytic shapes), so it must not become an obstacle in the field."""
-    from kittingbot.planning.kinematics import sphere_centers
+    of the arm at configuration ``q`` (n,), one of ``attached_spheres_tip`` (A, 4: x, y, z, r
+    m in the tip frame — a held part) or one of its static shapes (base, pole, kit boxes), each
+    grown by ``padding`` m. Sensor clouds see the robot; the planner knows it already (spheres
+    and analytic shapes), so it must not become an obstacle in the field."""
+    from kittingbot.planning.kinematics import fk_tip, sphere_centers
 
     p = np.asarray(points_world, dtype=np.float64).reshape(-1, 3)
     if p.shape[0] == 0:
         return p.copy()
-    c = sphere_centers(model, np.asarray(q, float)[None], T_world_root)[0]
+    q = np.asarray(q, float)
+    c = sphere_centers(model, q[None], T_world_root)[0]
+    r = model.sphere_radius
+    if attached_spheres_tip is not None and len(attached_spheres_tip):
+        att = np.asarray(attached_spheres_tip, dtype=np.float64).reshape(-1, 4)
+        T_tip = fk_tip(model, q, T_world_root)
+        c = np.vstack([c, att[:, :3] @ T_tip[:3, :3].T + T_tip[:3, 3]])
+        r = np.r_[r, att[:, 3]]
     keep = np.ones(p.shape[0], bool)
-    r2 = (model.sphere_radius + padding) ** 2
+    r2 = (r + padding) ** 2
     for k in range(0, p.shape[0], 20000):  # bounded memory: (chunk, S)
         d2 = ((p[k : k + 20000, None] - c[None]) ** 2).sum(axis=2)
         keep[k : k + 20000] = ~(d2 <= r2).any(axis=1)
