@@ -538,17 +538,20 @@ class KittingSkills:
         T_world_tcp = fk_tip(self.model, self._q(), T_wb)
         look_at(robot, T_world_tcp[:3, 3], T_wb)
         expected = task.part_kind if task.part_kind in self.recognizer.classes else UNKNOWN
-        label = UNKNOWN
+        said = ""
         for _ in range(self.p.looks):
             frame = robot.rgbd(PTSS_CAMERA.name)
             pred = charge_compute(self.robot, self.recognizer.recognize, frame, T_world_tcp)
-            label = pred.label
-            if label == expected:
+            if pred.label == expected:
                 return StepResult(Outcome.OK)
+            probs = [*zip(pred.classes, pred.probabilities, strict=True)]
+            probs.append(("none", pred.reject_probability))
+            p = ", ".join(f"{c} {v:.2f}" for c, v in probs)
+            said = f"{pred.label} ({'; '.join(filter(None, [p, pred.reason]))})"
             robot.wait(0.2)
         if mem.grasp is not None:
             mem.rejected.append(mem.grasp.T_world_grasp[:3, 3].copy())
-        return StepResult(Outcome.WRONG_VARIANT, f"recognized {label}, expected {expected}")
+        return StepResult(Outcome.WRONG_VARIANT, f"recognized {said}, expected {expected}")
 
     def _show_pose(self) -> F64:
         """TCP pose (4, 4, world) where the PTSS sees the held part clear of the arm: at
