@@ -77,7 +77,11 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         return 0
     from kittingbot.bench.runner import run_suite
 
-    return run_suite(args.suite, n=args.n, seed=args.seed, json_path=args.json, console=console)
+    if args.jobs < 1:
+        raise InputError(f"option '--jobs': needs at least 1 process, got {args.jobs}")
+    return run_suite(
+        args.suite, n=args.n, seed=args.seed, json_path=args.json, console=console, jobs=args.jobs
+    )
 
 
 def _cmd_map(args: argparse.Namespace) -> int:
@@ -218,6 +222,9 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--n", type=int, default=None, help="problems/episodes (default: suite's)")
     q.add_argument("--seed", type=int, default=0, help="seed of the problem set (default: 0)")
     q.add_argument("--json", type=Path, default=None, help="write results to this JSON file")
+    q.add_argument(
+        "--jobs", type=int, default=1, help="worker processes, for suites that can (replanning)"
+    )
     q.set_defaults(func=_cmd_bench)
     return p
 

@@ -1,7 +1,8 @@
 """Execution monitoring on the twin: a box inserted on the arm's path is seen by the PTSS,
 predicted as a collision, and avoided (replanned or stopped and resumed) without contact; a
 person walking by slows or stops the arm without a separation violation; the executor's
-switch keeps the arm on a continuous command."""
+switch keeps the arm on a continuous command. Episodes are seeded from (seed, index) only, so
+``--jobs`` runs the same episodes as a serial run."""
 
 from __future__ import annotations
 
@@ -10,8 +11,21 @@ import pytest
 
 pytest.importorskip("mujoco")
 
-from kittingbot.bench.replanning_suite import make_context, run_episode
-from kittingbot.core.rng import make_rng
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+
+from kittingbot.bench.replanning_suite import (
+    GEOM_CAPSULE,
+    START_PHASES,
+    _geoms_distance,
+    _worker_geoms,
+    episode_rng,
+    make_context,
+    new_episode_sim,
+    run_episode,
+)
+from kittingbot.core.rng import make_rng, spawn
+from kittingbot.execution.arm_executor import depth_points
 
 pytestmark = pytest.mark.integration
 
@@ -22,6 +36,9 @@ def ctx():
 
 
 def test_box_on_the_path_is_detected_and_avoided(ctx):
+    # stream 0: in this late, short-path setting the suite's placement often puts the box where
+    # the arm hides it from the PTSS (streams 1 to 4 here: never seen, a contact; see
+    # place_obstacle), which no camera-based monitor can avoid
     ep = run_episode(ctx, "box", make_rng(0), slot=2, u_range=(0.6, 0.75))
     assert ep is not None
     r = ep.result
@@ -48,3 +65,64 @@ def test_person_walking_by_is_respected(ctx):
     assert not ep.collided
     # the walker inserted by the episode (the twin's own workers are counted apart)
     assert ep.violations_by.get("person", 0) == 0
+
+
+def _draws(seed_index: tuple[int, int]) -> list[float]:
+    return list(episode_rng(*seed_index).random(4))
+
+
+def test_episode_streams_depend_on_seed_and_index_only():
+    """The stream of episode k is the same for any episode count, in this process and in a
+    spawned worker (what ``--jobs`` uses), and differs between episodes and seeds."""
+    here = [_draws((0, k)) for k in range(3)]
+    assert here == [list(g.random(4)) for g in spawn(make_rng(0), 3)]
+    assert here[:2] == [list(g.random(4)) for g in spawn(make_rng(0), 200)[:2]]
+    with ProcessPoolExecutor(2, get_context("spawn")) as pool:
+        there = list(pool.map(_draws, [(0, 2), (0, 0), (0, 1)]))
+    assert there == [here[2], here[0], here[1]]
+    assert here[0] != here[1] and here[0] != _draws((1, 0))
+
+
+def test_episode_sensor_noise_is_seeded_per_episode(ctx):
+    """A fresh episode simulation with the same sensor seed sees the same noisy depth whatever
+    ran before it; another seed, other noise."""
+    new_episode_sim(ctx, 7)
+    first = depth_points(ctx.robot)
+    ctx.sim.step(0.3)
+    depth_points(ctx.robot)  # the camera's noise stream moves on
+    new_episode_sim(ctx, 7)
+    again = depth_points(ctx.robot)
+    new_episode_sim(ctx, 8)
+    other = depth_points(ctx.robot)
+    np.testing.assert_array_equal(first, again)
+    assert first.shape != other.shape or not np.array_equal(first, other)
+
+
+def test_worker_distance_matches_a_sampled_capsule(ctx):
+    """The ground-truth distance of the arm's spheres to the twin's workers' capsules and
+    spheres, against sampling each geom's axis densely."""
+    sim = ctx.sim
+    ids = np.array([g for gs in _worker_geoms(sim).values() for g in gs])
+    rng = np.random.default_rng(0)
+    centres = rng.uniform([-3.0, -2.0, 0.0], [3.0, 2.0, 2.0], (40, 3))
+    radii = rng.uniform(0.02, 0.12, 40)
+    d = _geoms_distance(sim, ids, centres, radii)
+    for g, dg in zip(ids, d, strict=True):
+        half = sim.model.geom_size[g, 1] if sim.model.geom_type[g] == GEOM_CAPSULE else 0.0
+        axis = sim.data.geom_xmat[g].reshape(3, 3)[:, 2] * half
+        pts = sim.data.geom_xpos[g] + np.linspace(-1, 1, 2001)[:, None] * axis
+        ref = np.linalg.norm(centres[:, None] - pts[None], axis=2).min(axis=1) - radii
+        assert dg == pytest.approx(ref.min() - sim.model.geom_size[g, 0], abs=1e-3)
+
+
+def test_episodes_start_with_the_walker_anywhere_on_their_walk(ctx):
+    """The start states put the twin's walker at different places (so that they do not pass the
+    robot at the same moment of every episode); the idle picker is not in the suite's world."""
+    assert len(ctx.starts) == START_PHASES
+    xs = []
+    for k in range(START_PHASES):
+        new_episode_sim(ctx, 0, k)
+        xs.append(float(ctx.sim.data.xpos[ctx.sim.model.body("worker_walker").id][0]))
+    assert max(xs) - min(xs) > 4.0
+    names = [ctx.sim.model.body(b).name for b in range(ctx.sim.model.nbody)]
+    assert not any(n.startswith("worker_picker") for n in names)

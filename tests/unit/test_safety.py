@@ -131,3 +131,42 @@ def test_tracker_is_warmed_up_only_after_continuous_observation():
     assert not trk.warmed_up(t_back)
     trk.update(empty, t_back, Q, np.eye(4))
     assert not trk.warmed_up(t_back)
+
+
+def _legs(x, y, rng, n=40, z=0.2):
+    """Laser returns on two legs (0.07 m radius, 0.2 m apart) at the scanners' height."""
+    a = rng.uniform(0, 2 * np.pi, n)
+    side = np.where(np.arange(n) % 2 == 0, 0.1, -0.1)
+    return np.c_[x + 0.07 * np.cos(a), y + side + 0.07 * np.sin(a), np.full(n, z)]
+
+
+def test_person_standing_still_seen_only_by_the_lasers_is_a_person():
+    """Legs in the laser plane that the static map does not explain: a person from the first
+    frame, though they never move; a long unmapped laser wall is not; the same legs passed
+    without the map's say (mixed with the other points) are not (the old limitation)."""
+    model = kmr_iiwa_arm()
+    rng = np.random.default_rng(2)
+    c = sphere_centers(model, Q[None], np.eye(4))[0]
+    tip = c[np.argmax(c[:, 0])]
+    x = tip[0] + 0.8
+    trk = PersonTracker(model)
+    for k in range(10):
+        rep = trk.update(np.zeros((0, 3)), k / 15, Q, np.eye(4), laser_world=_legs(x, 0, rng))
+        assert rep.n_people == 1 and rep.scale == 0.0
+    # measured up to head height from the legs, less the body margin
+    assert rep.separation_m < 0.8 - 0.07
+    wall = np.c_[np.full(200, x), np.linspace(-1.5, 1.5, 200), np.full(200, 0.2)]
+    trk_w = PersonTracker(model)
+    for k in range(10):
+        rep_w = trk_w.update(np.zeros((0, 3)), k / 15, Q, np.eye(4), laser_world=wall)
+    assert rep_w.n_people == 0 and rep_w.scale == 1.0
+    trk_old = PersonTracker(model)
+    for k in range(10):
+        rep_old = trk_old.update(_legs(x, 0, rng), k / 15, Q, np.eye(4))
+    assert rep_old.n_people == 0
+    # legs that the PTSS also sees, with nothing above them: a low object, not a person
+    low = rng.uniform([x - 0.1, -0.1, 0.1], [x + 0.1, 0.1, 0.3], (100, 3))
+    trk_low = PersonTracker(model)
+    for k in range(10):
+        rep_low = trk_low.update(low, k / 15, Q, np.eye(4), laser_world=_legs(x, 0, rng))
+    assert rep_low.n_people == 0

@@ -1,38 +1,51 @@
 """Suite ``replanning``: execution monitoring, replanning and speed & separation monitoring on
 the twin with unforeseen obstacles (the paper's Fig. 9 experiment made routine).
 
-World: the showcase with three obstacle slots (mocap bodies, parked until used): a box, a
-worker's arm and a walking person. The robot stands at its start pose with the PTSS tilted down
-onto the arm's workspace. Each seeded episode: the arm moves from the observation pose (the
-scenario's start configuration, TCP forward and down) to above a random kit compartment (SMTO,
-on the known scene sensed before the motion); one obstacle is inserted at a random time and
-place across the path — a box on the TCP path before the arm gets there, a worker's arm
-reaching in onto the path and withdrawing after a while, or a person walking by on a line
-clear of the arm's reach. The motion runs with :func:`execute_arm_motion` (PTSS at 15 Hz sim
-time, compute charged to the robot clock).
+World: the showcase (with its walker, without its picker: see ``SUITE_WORKERS``) with three
+obstacle slots (mocap bodies, parked until used): a box, a worker's arm and a walking person.
+The robot stands at its start pose with the PTSS tilted down onto the arm's workspace. Each
+seeded episode: the arm moves from the observation pose (the scenario's start configuration, TCP
+forward and down) to above a random kit compartment (SMTO, on the known scene sensed before the
+motion); one obstacle is inserted at a random time and place across the path — a box on the TCP
+path before the arm gets there, a worker's arm reaching in onto the path and withdrawing after a
+while, or a person walking by on a line clear of the arm's reach. The motion runs with
+:func:`execute_arm_motion` (PTSS at 15 Hz sim time, compute charged to the robot clock) with the
+scenario's static laser map (walls and table legs, as the navigation knows them), so people
+standing still beside the robot are seen too.
+
+Episode ``k`` of seed ``S`` is a function of (S, k) only (:func:`episode_rng`; its sensors'
+noise is seeded from that stream, on a fresh simulation restored to the shared start state), so
+``--jobs J`` (episodes in J processes) gives the same episodes as a serial run — up to the
+robot clock, which is charged the measured compute time and so differs by whole control periods
+between any two runs, serial or not.
 
 Metrics (ground truth from the twin, checked every control period): ``success_rate`` (goal
-reached, no contact), ``replan_ms_median``/``p95`` (detection to a valid, checked switch,
-CPU time of this process, which the robot clock is charged; plans switched to while moving and
-after a stop alike), ``detection_latency_ms_median`` (obstacle appears → first predicted
-collision, sim time; boxes and arms on the path), ``collisions`` (episodes with any contact of
-the robot with an obstacle or person), ``separation_violations`` (control periods in which a
-person — the walker, the worker's arm or one of the twin's own workers — was closer to the arm
-than the protective distance S while the arm moved faster than ``MOVING_RAD_S``, more than the
-stopping time T after that person came within S: the system failed to stop in time;
+reached, no contact), ``replan_ms_median``/``p95`` (detection to a valid, checked switch, CPU
+time of the process that runs the episode (``time.process_time``: unaffected by other processes
+on the machine, the same with ``--jobs``), which the robot clock is charged; plans switched to
+while moving and after a stop alike), ``detection_latency_ms_median`` (obstacle appears → first
+predicted collision, sim time; boxes and arms on the path), ``collisions`` (episodes with any
+contact of the robot with an obstacle or person), ``separation_violations`` (control periods in
+which a person — the walker, the worker's arm or one of the twin's own workers — was closer to
+the arm than the protective distance S while the arm moved faster than ``MOVING_RAD_S``, more
+than the stopping time T after that person came within S: the system failed to stop in time;
 ``separation_violations_obstacles`` those of the inserted walker and worker, the rest are the
 twin's own workers'; ``separation_breaches`` counts them without the T of grace — a hand that
-appears inside S cannot be stopped for at once), ``stops``, ``min_clearance_m_median``
-(smallest true distance from the arm's collision spheres to the obstacle, per episode), and
+appears inside S cannot be stopped for at once), ``stops``, ``min_clearance_m_median`` (smallest
+true distance from the arm's collision spheres to the obstacle, per episode), and
 ``stopping_time_s`` measured once: a full-speed brake of the arm to rest, plus the person
 classification latency (``SSMParams.min_track_frames`` monitor periods).
 """
 
 from __future__ import annotations
 
+import multiprocessing
+import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import mujoco
 import numpy as np
@@ -41,8 +54,7 @@ from rich.console import Console
 
 from kittingbot.bench.results import SuiteResult, summary
 from kittingbot.config import load_scenario
-from kittingbot.core.records import JointTrajectory
-from kittingbot.core.rng import make_rng, spawn
+from kittingbot.core.records import JointTrajectory, RGBDFrame
 from kittingbot.core.transforms import invert, transform_points
 from kittingbot.execution.arm_executor import (
     ROBOT_PADDING_M,
@@ -53,6 +65,8 @@ from kittingbot.execution.arm_executor import (
     look_at,
 )
 from kittingbot.execution.sim_robot import SimRobot
+from kittingbot.navigation.localization import LikelihoodField, build_likelihood_field
+from kittingbot.navigation.scenario_map import build_scenario_map
 from kittingbot.planning import (
     DistanceField,
     PoseGoal,
@@ -116,6 +130,29 @@ BODY_SPEED = 1.0
 BODY_BEHIND_SHOULDER_M = 0.1
 DEFAULT_N = 12
 """episodes by default (≈ 10 min on the 2-core development VM)."""
+SUITE_WORKERS = ("walker",)
+"""The showcase's own workers in the suite's world: the walker passing the robot. The picker is
+left out: every episode runs at sim time 1.5–30 s, while the picker idles at its first waypoint
+(start delay 20 s) 1.45–1.7 m from the arm (S = 1.48 m), so it stopped every motion on that side
+for up to 20 s; its reach (at 30 s, at table 1, 4 m away) never happens here. The inserted
+walker and the worker reaching in are the suite's people near the arm."""
+START_PHASES = 12
+START_SPACING_S = 1.0
+"""An episode starts from one of ``START_PHASES`` saved states ``START_SPACING_S`` s apart,
+drawn per episode, so the twin's walker (12 s there and back) is anywhere on their walk. From a
+single start state they passed the robot at the same moment of every episode, holding every
+motion at its start: each box appeared while the arm waited, and no switch at speed was ever
+tested (``replans_while_moving`` 0 of 34 at N = 60)."""
+PARTIAL_EVERY = 10
+"""episodes between writes of the partial result (``--json`` path with ``.partial.json``)."""
+STOP_STREAM = 1 << 30
+"""Index of the random stream of the stopping-time measurement (episodes use 0 … n − 1)."""
+
+
+def episode_rng(seed: int, index: int) -> np.random.Generator:
+    """The random stream of episode ``index`` of seed ``seed``: child ``index`` of
+    ``SeedSequence(seed)`` (the same in any process and for any episode count)."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(index,)))
 
 
 def slots() -> list[Obstacle]:
@@ -138,7 +175,11 @@ class ObstacleRobot(SimRobot):
         self.model = model
         self.S = protective_distance(ssm)
         self.T_stop = ssm.stopping_time_s
-        self._workers = _worker_geoms(sim)
+        by_worker = _worker_geoms(sim)
+        self._worker_ids = np.array([g for gs in by_worker.values() for g in gs], np.int64)
+        self._workers: dict[str, NDArray[np.intp]] = {
+            name: np.flatnonzero(np.isin(self._worker_ids, gs)) for name, gs in by_worker.items()
+        }
         self.reset_truth()
 
     def reset_truth(self) -> None:
@@ -178,8 +219,10 @@ class ObstacleRobot(SimRobot):
             self.min_clearance = min(self.min_clearance, d)
             if ob.kind != "box":
                 people[ob.name] = d
-        for name, geoms in self._workers.items():
-            people[name] = min(_geom_distance(sim, g, c, r) for g in geoms)
+        if self._workers:
+            d_geoms = _geoms_distance(sim, self._worker_ids, c, r)
+            for name, sel in self._workers.items():
+                people[name] = float(d_geoms[sel].min())
         for name, d in people.items():
             if d >= self.S:
                 self.entered.pop(name, None)
@@ -206,15 +249,20 @@ def _worker_geoms(sim: Simulation) -> dict[str, list[int]]:
     return out
 
 
-def _geom_distance(sim: Simulation, g: int, centres: F64, radii: F64) -> float:
-    """Smallest distance (m) between spheres (centres (S, 3), radii (S,)) and a capsule or
-    sphere geom ``g`` of the twin, where it is now."""
-    c = sim.data.geom_xpos[g]
-    r, half = sim.model.geom_size[g, :2]
-    axis = sim.data.geom_xmat[g].reshape(3, 3)[:, 2] * (
-        half if sim.model.geom_type[g] == GEOM_CAPSULE else 0.0
-    )
-    return float(np.min(_segment_distance(centres, c - axis, c + axis) - radii) - r)
+def _geoms_distance(sim: Simulation, geoms: NDArray[np.int64], centres: F64, radii: F64) -> F64:
+    """Smallest distance (m) between spheres (centres (S, 3), radii (S,)) and each capsule or
+    sphere geom (G,) of the twin, where they are now: (G,)."""
+    c = sim.data.geom_xpos[geoms]
+    r, half = sim.model.geom_size[geoms, 0], sim.model.geom_size[geoms, 1]
+    half = np.where(sim.model.geom_type[geoms] == GEOM_CAPSULE, half, 0.0)
+    axis = sim.data.geom_xmat[geoms].reshape(-1, 3, 3)[:, :, 2] * half[:, None]
+    a, ab = c - axis, 2 * axis  # (G, 3)
+    L2 = np.maximum((ab * ab).sum(axis=1), 1e-12)
+    u = np.clip(((centres[None] - a[:, None]) * ab[:, None]).sum(axis=2) / L2[:, None], 0, 1)
+    near = a[:, None] + u[..., None] * ab[:, None]  # (G, S, 3)
+    d = np.linalg.norm(centres[None] - near, axis=2) - radii[None]
+    out: F64 = d.min(axis=1) - r
+    return out
 
 
 def _distance(ob: Obstacle, t: float, centres: F64, radii: F64) -> float:
@@ -238,23 +286,31 @@ def _segment_distance(p: F64, a: F64, b: F64) -> F64:
 
 @dataclass
 class Context:
-    """What the episodes share: the world, the planning model, the saved start state."""
+    """What the episodes share: the world, the planning model, the SSM parameters, the saved
+    start states (``START_PHASES``) and the static laser map; ``sim`` and ``robot`` are the
+    current episode's (a fresh simulation per episode, see :func:`new_episode_sim`)."""
 
     world: World
     sim: Simulation
     robot: ObstacleRobot
     model: RobotModel
     ssm: SSMParams
-    start: SimState
+    starts: tuple[SimState, ...]
+    laser_map: LikelihoodField
+
+    @property
+    def start(self) -> SimState:
+        """The first start state (PTSS down, settled)."""
+        return self.starts[0]
 
 
 def make_context(seed: int, ssm: SSMParams | None = None, workers: bool = True) -> Context:
-    """Build the world with obstacle slots (and the scenario's own workers unless ``workers``
-    is False), point the PTSS down and settle; warm up SMTO."""
+    """Build the world with obstacle slots (and the scenario's ``SUITE_WORKERS`` unless
+    ``workers`` is False), point the PTSS down and settle; warm up SMTO."""
     prm = ssm if ssm is not None else SSMParams()
     scenario = load_scenario("showcase")
-    if not workers:
-        scenario = scenario.model_copy(update={"workers": ()})
+    kept = tuple(w for w in scenario.workers if workers and w.name in SUITE_WORKERS)
+    scenario = scenario.model_copy(update={"workers": kept})
     world = build_world_with_obstacles(scenario, slots(), seed)
     sim = Simulation(world, seed=seed)
     model = kmr_iiwa_arm()
@@ -263,7 +319,24 @@ def make_context(seed: int, ssm: SSMParams | None = None, workers: bool = True) 
     robot = ObstacleRobot(sim, model, prm)
     robot.point_ptu(0.0, PTU_TILT)
     sim.step(1.5)
-    return Context(world, sim, robot, model, prm, sim.save_state())
+    starts = [sim.save_state()]
+    for _ in range(START_PHASES - 1):
+        sim.step(START_SPACING_S)
+        starts.append(sim.save_state())
+    laser_map = build_likelihood_field(build_scenario_map(scenario).grid)
+    return Context(world, sim, robot, model, prm, tuple(starts), laser_map)
+
+
+def new_episode_sim(ctx: Context, sensor_seed: int, start: int = 0) -> None:
+    """Replace the context's simulation by a fresh one whose sensor noise is seeded with
+    ``sensor_seed``, restored to start state ``start`` (obstacles parked, truth cleared; the
+    workers, whose mocap poses the physics state does not hold, placed at its time)."""
+    ctx.sim.close()
+    ctx.sim = Simulation(ctx.world, seed=sensor_seed)
+    ctx.sim.restore_state(ctx.starts[start])
+    ctx.sim.workers.update(ctx.sim.data, ctx.sim.time)
+    mujoco.mj_forward(ctx.sim.model, ctx.sim.data)
+    ctx.robot = ObstacleRobot(ctx.sim, ctx.model, ctx.ssm)
 
 
 def scene_field(ctx: Context) -> DistanceField:
@@ -296,9 +369,9 @@ def tcp_path(ctx: Context, traj: JointTrajectory) -> F64:
     return np.array([fk_tip(ctx.model, q, T)[:3, 3] for q in traj.positions])
 
 
-def visible(ctx: Context, p_world: F64) -> NDArray[np.bool_]:
-    """Which world points (k, 3) the PTSS sees now (in the image, ``MIN_VIEW_M``–3 m deep)."""
-    frame = ctx.robot.rgbd("ptss_rgbd")
+def visible(frame: RGBDFrame, p_world: F64) -> NDArray[np.bool_]:
+    """Which world points (k, 3) the camera of ``frame`` sees from where it took it (in the
+    image, ``MIN_VIEW_M``–3 m deep)."""
     p_cam = transform_points(invert(frame.T_world_cam), p_world)
     uv = frame.info.project(np.where(p_cam[:, 2:] > 0, p_cam, 1.0))
     inside = (uv[:, 0] > 40) & (uv[:, 0] < frame.info.width - 40)
@@ -329,14 +402,15 @@ def first_contact_time(
 
 
 def _on_path_candidates(
-    ctx: Context, traj: JointTrajectory, u_range: tuple[float, float]
+    ctx: Context, traj: JointTrajectory, u_range: tuple[float, float], view: RGBDFrame
 ) -> tuple[F64, F64, NDArray[np.bool_]]:
-    """Fractions (k,) of the motion, their TCP points (k, 3) and which the PTSS sees."""
+    """Fractions (k,) of the motion, their TCP points (k, 3) and which the PTSS (``view``)
+    sees."""
     us = np.linspace(u_range[0], u_range[1], 23)
     qs = sample_many(traj, us * traj.duration)[0]
     T = ctx.sim.T_world_base()
     ps = np.array([fk_tip(ctx.model, q, T)[:3, 3] for q in qs])
-    return us, ps, visible(ctx, ps)
+    return us, ps, visible(view, ps)
 
 
 def place_obstacle(
@@ -367,7 +441,8 @@ def place_obstacle(
             "person", "person", PERSON_SIZE, t0 + rng.uniform(0.0, 0.5 * D),
             c - 2.5 * along, c + 2.5 * along, speed,
         )  # fmt: skip
-    us, ps, seen = _on_path_candidates(ctx, traj, u_range)
+    view = ctx.robot.rgbd("ptss_rgbd")
+    us, ps, seen = _on_path_candidates(ctx, traj, u_range, view)
     goal = sphere_centers(ctx.model, traj.positions[-1:], T)[0]
     best: tuple[tuple[bool, float], Obstacle] | None = None
     for k in rng.permutation(us.shape[0]):
@@ -377,7 +452,7 @@ def place_obstacle(
         t_hit = first_contact_time(ctx, traj, ob, _in_place(ob), CONTACT_ALLOWANCE_M)
         fair = bool(seen[k])
         if kind == "arm":
-            fair &= _arm_visible(ctx, ob)
+            fair &= _arm_visible(view, ob)
         else:
             fair &= _distance(ob, 0.0, goal, ctx.model.sphere_radius) >= GOAL_CLEARANCE_M
         lo = MIN_APPEAR_S + _in_place(ob) - ob.t_appear  # appears after the motion starts
@@ -437,14 +512,14 @@ def _timed(ob: Obstacle, t_there: float) -> Obstacle:
     return replace(ob, t_appear=t_there - (_in_place(ob) - ob.t_appear))
 
 
-def _arm_visible(ctx: Context, ob: Obstacle) -> bool:
-    """Whether the PTSS frustum holds the worker's arm along its reach (points on its axis at
-    the start and the end of the motion)."""
+def _arm_visible(view: RGBDFrame, ob: Obstacle) -> bool:
+    """Whether the PTSS frustum (of ``view``) holds the worker's arm along its reach (points on
+    its axis at the start and the end of the motion)."""
     pts = []
     for p in (ob.p_start, ob.p_end):
         axis = ob.R_world()[:, 2] * ob.size[1]
         pts += [p - axis, p, p + axis]
-    return bool(visible(ctx, np.array(pts)).all())
+    return bool(visible(view, np.array(pts)).all())
 
 
 @dataclass(frozen=True)
@@ -472,12 +547,13 @@ def run_episode(
     slot: int | None = None,
     u_range: tuple[float, float] = (0.3, 0.85),
 ) -> Episode | None:
-    """Reset, plan to kit compartment ``slot`` (random if None), insert an obstacle of ``kind``
-    (on the path between the fractions ``u_range`` of the motion) and execute; None if there
-    is no initial plan. ``on_cycle`` is called after every monitor cycle with the sim time."""
-    ctx.sim.restore_state(ctx.start)
-    ctx.robot.driver.set_obstacles(slots())
-    ctx.robot.reset_truth()
+    """Reset (a fresh simulation at a random one of the start states, its sensor noise seeded
+    from a child stream of ``rng``: the draws of ``rng`` itself are the task's), plan to kit
+    compartment ``slot`` (random if None), insert an obstacle of ``kind`` (on the path between
+    the fractions ``u_range`` of the motion) and execute; None if there is no initial plan.
+    ``on_cycle`` is called after every monitor cycle with the sim time."""
+    aux = np.random.default_rng(rng.bit_generator.seed_seq.spawn(1)[0])  # type: ignore[attr-defined]
+    new_episode_sim(ctx, int(aux.integers(2**31)), int(aux.integers(len(ctx.starts))))
     field = scene_field(ctx)
     k_slot = int(rng.integers(1, 4)) if slot is None else slot
     traj = initial_plan(ctx, rng, field, k_slot, float(rng.uniform(0.25, 0.35)))
@@ -494,7 +570,8 @@ def run_episode(
     T = ctx.sim.T_world_base()
     tcp0 = tcp_path(ctx, traj)
     res = execute_arm_motion(
-        ctx.robot, ctx.model, traj, field, T, rng, ssm=ctx.ssm, on_cycle=on_cycle
+        ctx.robot, ctx.model, traj, field, T, rng, ssm=ctx.ssm, on_cycle=on_cycle,
+        laser_map=ctx.laser_map,
     )  # fmt: skip
     det = res.first_detection_t - ob.t_appear if kind != "person" else float("nan")
     return Episode(
@@ -538,22 +615,63 @@ def measure_stopping_time(ctx: Context, rng: np.random.Generator) -> float:
     return robot.now() - t1 + ctx.ssm.min_track_frames / MonitorConfig().rate_hz
 
 
-def run(n: int | None, seed: int, console: Console) -> SuiteResult:
-    """``n`` seeded episodes (default ``DEFAULT_N``), obstacle kinds in turn."""
+_WORKER: list[Context] = []
+"""The context of an episode worker process (built once by :func:`_init_worker`)."""
+
+
+def _init_worker(seed: int) -> None:
+    """Episode worker: may use every core (the suite's runner pins its process to one), builds
+    its context."""
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, range(os.cpu_count() or 1))
+    _WORKER.append(make_context(seed))
+
+
+def _episode_job(seed_index: tuple[int, int]) -> Episode | None:
+    seed, k = seed_index
+    return run_episode(_WORKER[0], KINDS[k % len(KINDS)], episode_rng(seed, k))
+
+
+def run_episodes(
+    ctx: Context, seed: int, indices: Sequence[int], jobs: int = 1
+) -> Iterator[tuple[int, Episode | None]]:
+    """Episodes ``indices`` of seed ``seed`` (kinds in turn by index), in order: in this
+    process on ``ctx`` (``jobs`` = 1) or over ``jobs`` spawned worker processes, each with its
+    own context; the same episodes either way (each is seeded from (seed, index) only)."""
+    if jobs <= 1:
+        for k in indices:
+            yield k, run_episode(ctx, KINDS[k % len(KINDS)], episode_rng(seed, k))
+        return
+    mp = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(jobs, mp, _init_worker, (seed,)) as pool:
+        yield from zip(indices, pool.map(_episode_job, [(seed, k) for k in indices]), strict=True)
+
+
+def run(
+    n: int | None,
+    seed: int,
+    console: Console,
+    jobs: int = 1,
+    partial_json: Path | None = None,
+) -> SuiteResult:
+    """``n`` seeded episodes (default ``DEFAULT_N``), obstacle kinds in turn, over ``jobs``
+    processes; every ``PARTIAL_EVERY`` episodes the result of those done so far (episodes
+    0 … k) is written to ``partial_json`` if given."""
     n = n or DEFAULT_N
     w0 = time.perf_counter()
     ctx = make_context(seed)
-    rngs = spawn(make_rng(seed), n + 1)
-    stop_t = measure_stopping_time(ctx, rngs[-1])
-    episodes: list[Episode] = []
+    stop_t = measure_stopping_time(ctx, episode_rng(seed, STOP_STREAM))
+    episodes: list[tuple[int, Episode]] = []
     no_plan = 0
-    for k in range(n):
+    for k, ep in run_episodes(ctx, seed, range(n), jobs):
         kind = KINDS[k % len(KINDS)]
-        ep = run_episode(ctx, kind, rngs[k])
+        if partial_json is not None and k > 0 and k % PARTIAL_EVERY == 0:
+            wall = time.perf_counter() - w0
+            _result(k, seed, ctx.ssm, episodes, no_plan, stop_t, wall, jobs).write(partial_json)
         if ep is None:
             no_plan += 1
             continue
-        episodes.append(ep)
+        episodes.append((k, ep))
         r = ep.result
         if not (r.success and not ep.collided):
             for ev in r.events:
@@ -564,12 +682,28 @@ def run(n: int | None, seed: int, console: Console) -> SuiteResult:
             f"clearance {ep.min_clearance_m:.3f} m viol {ep.violations} "
             f"{r.duration_s:.1f} s sim"
         )
+    wall = time.perf_counter() - w0
+    return _result(n, seed, ctx.ssm, episodes, no_plan, stop_t, wall, jobs)
+
+
+def _result(
+    n: int,
+    seed: int,
+    ssm: SSMParams,
+    indexed: list[tuple[int, Episode]],
+    no_plan: int,
+    stop_t: float,
+    wall: float,
+    jobs: int,
+) -> SuiteResult:
+    """The suite's result over the first ``n`` episodes (``indexed``: (index, episode) of
+    those with an initial plan)."""
+    episodes = [e for _, e in indexed]
     ok = [e.result.success and not e.collided for e in episodes]
     replan_ms = [1e3 * s for e in episodes for s in e.result.replan_s]
     det = [1e3 * e.detection_latency_s for e in episodes if np.isfinite(e.detection_latency_s)]
     rep_sum, det_sum = summary(replan_ms), summary(det)
     clear = summary([e.min_clearance_m for e in episodes])
-    wall = time.perf_counter() - w0
     metrics: dict[str, float | int] = {
         "episodes": len(episodes),
         "success_rate": float(np.mean(ok)) if ok else float("nan"),
@@ -589,13 +723,14 @@ def run(n: int | None, seed: int, console: Console) -> SuiteResult:
         "stops": int(sum(e.result.stops for e in episodes)),
         "min_clearance_m_median": clear["median"],
         "stopping_time_s": stop_t,
-        "protective_distance_m": protective_distance(ctx.ssm),
+        "protective_distance_m": protective_distance(ssm),
         "no_initial_plan": no_plan,
         "wall_s": wall,
     }
     details: dict[str, object] = {
         "episodes": [
             {
+                "index": k,
                 "kind": e.kind,
                 "success": e.result.success,
                 "reason": e.result.reason,
@@ -609,9 +744,10 @@ def run(n: int | None, seed: int, console: Console) -> SuiteResult:
                 "duration_s": e.result.duration_s,
                 "events": [(ev.t, ev.action, ev.reason) for ev in e.result.events],
             }
-            for e in episodes
+            for k, e in indexed
         ],
-        "ssm": {k: v for k, v in ctx.ssm.__dict__.items()},
+        "ssm": dict(ssm.__dict__),
+        "jobs": jobs,
         "projected_wall_s_for_200": wall / max(n, 1) * 200,
     }
     return SuiteResult("replanning", n, seed, metrics, details)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import inspect
 import os
 from collections.abc import Callable
 from pathlib import Path
@@ -11,6 +12,7 @@ from rich.console import Console
 from rich.table import Table
 
 from kittingbot.bench.results import SuiteResult
+from kittingbot.core.errors import InputError
 
 SUITES = {
     "sim": "sim_suite",
@@ -26,10 +28,16 @@ SUITES = {
 """Suite name → module of ``kittingbot.bench`` whose ``run(n, seed, console)`` runs it."""
 
 
-def _suite(name: str) -> Callable[[int | None, int, Console], SuiteResult]:
+def _suite(name: str) -> Callable[..., SuiteResult]:
     module = importlib.import_module(f"kittingbot.bench.{SUITES[name]}")
-    run: Callable[[int | None, int, Console], SuiteResult] = module.run
+    run: Callable[..., SuiteResult] = module.run
     return run
+
+
+def takes_jobs(name: str) -> bool:
+    """Whether suite ``name`` can run its episodes in several processes (``run(…, jobs=J,
+    partial_json=P)``)."""
+    return "jobs" in inspect.signature(_suite(name)).parameters
 
 
 def pin_to_one_core() -> int | None:
@@ -41,10 +49,25 @@ def pin_to_one_core() -> int | None:
     return core
 
 
-def run_suite(name: str, n: int | None, seed: int, json_path: Path | None, console: Console) -> int:
-    """Run suite ``name`` pinned to one core; print the metrics table; write JSON if asked."""
+def run_suite(
+    name: str,
+    n: int | None,
+    seed: int,
+    json_path: Path | None,
+    console: Console,
+    jobs: int = 1,
+) -> int:
+    """Run suite ``name`` pinned to one core (or its episodes over ``jobs`` processes, one core
+    each, where the suite can; it then writes the result so far to ``<json>.partial.json`` as
+    it goes); print the metrics table; write JSON if asked."""
+    if jobs > 1 and not takes_jobs(name):
+        raise InputError(f"option '--jobs': suite '{name}' runs in one process only")
     pin_to_one_core()
-    result = _suite(name)(n, seed, console)
+    if takes_jobs(name):
+        partial = json_path.with_suffix(".partial.json") if json_path is not None else None
+        result = _suite(name)(n, seed, console, jobs=jobs, partial_json=partial)
+    else:
+        result = _suite(name)(n, seed, console)
     table = Table(title=f"bench {name} (n = {result.n}, seed = {result.seed})")
     table.add_column("metric")
     table.add_column("value", justify="right")

@@ -5,7 +5,10 @@ Each cycle: the PTSS depth frame is back-projected to world, the robot's own poi
 points explained by the known scene (the field's state when the motion started) dropped; the
 rest is clustered (people → speed scale) and added to a copy of the scene field that the
 monitor checks the rest of the path against. The field is reset to the known scene before each
-frame, so a person walking by leaves no trail.
+frame, so a person walking by leaves no trail. The laser scans go to separation monitoring only;
+with the static map at laser height (``laser_map``: the navigation map of walls and table legs)
+their points that neither the known scene nor the map explains are people even when they stand
+still (see :mod:`kittingbot.planning.safety`).
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from numpy.typing import NDArray
 from kittingbot.core.records import JointTrajectory
 from kittingbot.core.transforms import transform_points
 from kittingbot.execution.interface import RobotInterface
+from kittingbot.navigation.localization import LikelihoodField
 from kittingbot.perception.depth_filters import drop_flying_pixels
 from kittingbot.planning.collision import remove_robot_points
 from kittingbot.planning.distance_field import DistanceField
@@ -52,6 +56,9 @@ OBSTACLE_MIN_POINTS = 30
 """depth points a cluster needs to enter the field as an obstacle (fewer are sensor artefacts)."""
 SSM_RANGE_M = 4.0
 """m: laser points farther from the base than this are ignored by separation monitoring."""
+MAP_EXPLAINED_M = 0.12
+"""m: a laser point this close to an occupied cell of the static map is the map (laser noise and
+the base pose estimate's error; as the navigation's moving-obstacle tracker)."""
 
 
 @dataclass(frozen=True)
@@ -115,6 +122,18 @@ def laser_points(robot: RobotInterface, T_world_base: F64) -> F64:
     return np.concatenate(pts) if pts else np.zeros((0, 3))
 
 
+def unmapped(points_world: F64, laser_map: LikelihoodField) -> F64:
+    """The points (m, 3) farther than ``MAP_EXPLAINED_M`` (horizontally) from the static map's
+    occupied cells (points outside the map count as unmapped)."""
+    f = laser_map
+    ij = np.floor((points_world[:, :2] - np.asarray(f.origin_xy)) / f.resolution).astype(np.int64)
+    h, w = f.distance.shape
+    ok = (ij[:, 0] >= 0) & (ij[:, 1] >= 0) & (ij[:, 0] < w) & (ij[:, 1] < h)
+    d = np.full(points_world.shape[0], np.inf)
+    d[ok] = f.distance[ij[ok, 1], ij[ok, 0]]
+    return points_world[d > MAP_EXPLAINED_M]
+
+
 def unexplained(points_world: F64, scene_field: DistanceField) -> F64:
     """The points (m, 3) farther than ``EXPLAINED_M`` from the known scene's surfaces (points
     outside the field count as unexplained)."""
@@ -153,6 +172,7 @@ def execute_arm_motion(
     max_duration_s: float = 60.0,
     on_cycle: Callable[[float], None] | None = None,
     tracker: PersonTracker | None = None,
+    laser_map: LikelihoodField | None = None,
 ) -> ExecutionResult:
     """Execute ``trajectory`` (starting at the arm's current configuration) with monitoring.
 
@@ -163,8 +183,10 @@ def execute_arm_motion(
     ``ssm``); a fresh one first observes ``SSMParams.warmup_s`` with the arm at rest (people
     must be classified before the arm may start), then the arm starts at the speed scale
     allowed. ``on_cycle`` (optional, called with the sim time after every cycle: benchmarks
-    record ground truth there). A motion not finished after ``max_duration_s`` s of robot time
-    fails.
+    record ground truth there). ``laser_map`` (optional) the static map at laser height in the
+    world frame (walls, table legs: the navigation's localization map): laser points it does
+    not explain are people even standing still; without it only moving or tall clusters are.
+    A motion not finished after ``max_duration_s`` s of robot time fails.
     """
     cfg = config if config is not None else MonitorConfig()
     live = DistanceField(
@@ -187,7 +209,10 @@ def execute_arm_motion(
         )
         las = unexplained(laser_points(robot, T_world_base), scene_field)
         near = las[np.linalg.norm(las[:, :2] - T_world_base[:2, 3], axis=1) < SSM_RANGE_M]
-        rep = tracker.update(np.concatenate([cam, near]), t, q, T_world_base)
+        if laser_map is None:
+            rep = tracker.update(np.concatenate([cam, near]), t, q, T_world_base)
+        else:
+            rep = tracker.update(cam, t, q, T_world_base, unmapped(near, laser_map))
         live.occupied[:] = scene_field.occupied
         live.dist[:] = scene_field.dist
         objects = [c.points for c in cluster_points(cam, obstacle_params)]

@@ -58,6 +58,7 @@ from kittingbot.navigation import (
     build_scenario_map,
     picking_pose,
 )
+from kittingbot.navigation.localization import build_likelihood_field
 from kittingbot.navigation.records import KMR_LIMITS
 from kittingbot.perception.containers import DetectorParams, detect_containers
 from kittingbot.perception.grasps import Grasp, plan_grasps
@@ -228,6 +229,7 @@ class KittingSkills:
             planning_grid=smap.planning_grid,
             params=NavigatorParams(local=LocalPlannerParams(latency=self.dt_nav + 0.1)),
         )
+        self.laser_map = build_likelihood_field(smap.grid)  # people standing still: not the map
         self.field: DistanceField | None = None
         self.tracker = PersonTracker(self.model)  # one for every arm motion: no new warm-up
         self.mem = TaskMemory()
@@ -321,7 +323,7 @@ class KittingSkills:
         try:
             ex = execute_arm_motion(
                 self.robot, self.model, res.trajectory, self._scene(), T_wb, self.rng,
-                tracker=self.tracker,
+                tracker=self.tracker, laser_map=self.laser_map,
             )  # fmt: skip
         except SimulationError as e:  # the controller refused a command
             return f"execution: the arm refused the motion: {e}"

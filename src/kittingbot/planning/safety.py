@@ -18,9 +18,13 @@ less ``body_margin_m`` (torso and arms beyond the legs the laser scanners see). 
 must observe for ``warmup_s`` before the arm may start (a walking person is classified by their
 motion, which takes several frames).
 
-Limitation: a person who stands still and is seen only by the laser scanners (legs at 0.2 m)
-is not told apart from a static object — telling them apart needs a map of the static scene
-at laser height (the navigation map).
+A person who stands still and is seen only by the laser scanners (legs at 0.2 m) cannot be told
+apart from a static post by shape: the caller passes the laser points that the static map at
+laser height (walls, table legs) does not explain separately (``laser_world`` of
+:meth:`PersonTracker.update`), and a cluster made of such points alone with a footprint of a
+standing person's legs (≤ ``standing_footprint_m``) is a person, of unknown height (its
+separation is measured up to head height). Without that map (the points passed with the rest)
+such a cluster is only a person once it moves.
 """
 
 from __future__ import annotations
@@ -65,6 +69,8 @@ class SSMParams:
     centre of the voxels seen over ``motion_window_s`` (occlusion does not look like motion);
     ``track_gate_m`` the largest
     centroid jump associated between frames; ``forget_s`` a track unseen this long is dropped.
+    ``standing_footprint_m`` the largest horizontal extent of a laser-only cluster taken for a
+    standing person's legs (two legs ≈ 0.35 m apart, a stride up to ≈ 0.7 m).
     ``body_margin_m`` is subtracted from a person's sensed separation (the torso and arms reach
     past the legs the laser scanners see: shoulders ≈ 0.23 m from the body axis, the legs'
     outer surface ≈ 0.17 m). ``warmup_s`` how long a fresh tracker observes before the arm may
@@ -89,6 +95,7 @@ class SSMParams:
     forget_s: float = 0.5
     body_margin_m: float = 0.1
     warmup_s: float = 0.5
+    standing_footprint_m: float = 0.8
 
     def __post_init__(self) -> None:
         if self.stopping_time_s <= 0 or self.intrusion_m < 0 or self.slow_band_m <= 0:
@@ -123,20 +130,30 @@ def speed_scale(separation_m: float, approach_mps: float, params: SSMParams) -> 
 @dataclass(frozen=True)
 class Cluster:
     """A connected group of unexplained points: ``points`` (m, 3) world m, ``centroid`` (3,),
-    ``lo``/``hi`` (3,) the bounding box."""
+    ``lo``/``hi`` (3,) the bounding box; ``laser_only``: all its points are laser points
+    unexplained by the static map (its height is unknown)."""
 
     points: F64
     centroid: F64
     lo: F64
     hi: F64
+    laser_only: bool = False
 
 
-def cluster_points(points_world: F64, params: SSMParams) -> list[Cluster]:
+def cluster_points(
+    points_world: F64, params: SSMParams, laser_world: F64 | None = None
+) -> list[Cluster]:
     """Clusters of points (m, 3) in world: 26-connected occupied voxels of ``voxel_m``, at least
-    ``min_points`` each, floor and ceiling points dropped."""
+    ``min_points`` each, floor and ceiling points dropped. ``laser_world`` (k, 3) optional
+    laser points unexplained by the static map, clustered with the others; a cluster of them
+    alone is ``laser_only``."""
     p = np.asarray(points_world, dtype=np.float64).reshape(-1, 3)
-    p = p[np.all(np.isfinite(p), axis=1)]
-    p = p[(p[:, 2] > params.floor_z_m) & (p[:, 2] < params.max_z_m)]
+    las = np.zeros((0, 3)) if laser_world is None else np.asarray(laser_world, np.float64)
+    is_las = np.r_[np.zeros(p.shape[0], bool), np.ones(las.shape[0], bool)]
+    p = np.concatenate([p, las.reshape(-1, 3)])
+    keep = np.all(np.isfinite(p), axis=1) & (p[:, 2] > params.floor_z_m)
+    keep &= p[:, 2] < params.max_z_m
+    p, is_las = p[keep], is_las[keep]
     if p.shape[0] < params.min_points:
         return []
     lo = p.min(axis=0)
@@ -147,10 +164,14 @@ def cluster_points(points_world: F64, params: SSMParams) -> list[Cluster]:
     labels, n = ndimage.label(occ, structure=np.ones((3, 3, 3), bool))
     lab = labels[idx[:, 0], idx[:, 1], idx[:, 2]]
     out = []
-    for k in range(1, n + 1):
-        q = p[lab == k]
-        if q.shape[0] >= params.min_points:
-            out.append(Cluster(q, q.mean(axis=0), q.min(axis=0), q.max(axis=0)))
+    order = np.argsort(lab, kind="stable")
+    bounds = np.searchsorted(lab[order], np.arange(1, n + 2))
+    for k in range(n):
+        sel = order[bounds[k] : bounds[k + 1]]
+        if sel.shape[0] >= params.min_points:
+            q = p[sel]
+            only = bool(is_las[sel].all())
+            out.append(Cluster(q, q.mean(axis=0), q.min(axis=0), q.max(axis=0), only))
     return out
 
 
@@ -207,7 +228,11 @@ def _full_height(points: F64, params: SSMParams) -> F64:
 
 
 def is_body(c: Cluster, params: SSMParams) -> bool:
-    """Whether a cluster is a standing body (tall, reaching down to the floor)."""
+    """Whether a cluster is a standing body: tall, reaching down to the floor; or seen only
+    by the laser scanners (unexplained by the static map) with the footprint of a person's
+    legs."""
+    if c.laser_only:
+        return bool(np.max(c.hi[:2] - c.lo[:2]) <= params.standing_footprint_m)
     return bool(c.lo[2] < params.person_foot_z_m and c.hi[2] - c.lo[2] >= params.person_height_m)
 
 
@@ -280,12 +305,21 @@ class PersonTracker:
         new += [tr for i, tr in enumerate(old) if i not in used]
         self.tracks = new
 
-    def update(self, points_world: F64, t: float, q: F64, T_world_root: F64) -> SeparationReport:
+    def update(
+        self,
+        points_world: F64,
+        t: float,
+        q: F64,
+        T_world_root: F64,
+        laser_world: F64 | None = None,
+    ) -> SeparationReport:
         """Cluster the unexplained points (m, 3) seen at time ``t`` s, track, and measure the
         separation of every person to the arm at configuration ``q`` (n,) on base pose
-        ``T_world_root`` (4, 4)."""
+        ``T_world_root`` (4, 4). ``laser_world`` (k, 3): laser points that the static map at
+        laser height does not explain either (see the module docstring; None: no map, any laser
+        points are in ``points_world``)."""
         prm = self.params
-        clusters = cluster_points(points_world, prm)
+        clusters = cluster_points(points_world, prm, laser_world)
         if t - self.t_last > prm.forget_s:
             self._t_first = t
         self._associate(clusters, t)
