@@ -7,8 +7,9 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
-from kittingbot.assets.parts.cad import SUPPORTS, support_mesh
+from kittingbot.assets.parts.cad import SupportSpec, support_mesh
 from kittingbot.bench.recognition_suite import CLASSES, RenderJob, render_job
+from kittingbot.core.transforms import invert
 from kittingbot.perception.variants.crop import CropParams, tcp_pixel
 from kittingbot.perception.variants.data import Purpose, view_rng
 from kittingbot.perception.variants.infer import UNKNOWN, recognize, shipped_recognizer
@@ -16,10 +17,12 @@ from kittingbot.sim.variant_renders import (
     BORDER_PX,
     FIELD_M,
     WINDOW_PX,
+    OutlierShape,
     VariantScene,
     _like_a_support,
     distractor_specs,
     exposure_specs,
+    outlier_mesh,
     sample_view,
 )
 
@@ -88,21 +91,58 @@ def test_sub_window_is_the_full_image_cropped(scene: VariantScene) -> None:
 
 
 def test_exposure_shapes_are_solid_and_not_supports() -> None:
-    """Training outliers: seeded, watertight, none within the supports' envelope, and of
-    another family than the benchmark's distractors (mutants keep a support's hole pattern)."""
-    specs = exposure_specs(40, np.random.default_rng(3))
-    again = exposure_specs(40, np.random.default_rng(3))
-    assert specs == again and len({s.code for s in specs}) == 40
-    for s in specs:
+    """Training outliers: seeded, watertight, none within the supports' envelope, of all
+    procedural families, and of another generator than the benchmark's distractors (mutants
+    keep a support's hole pattern or re-draw it; the distractors have no bosses)."""
+    specs = exposure_specs(60, np.random.default_rng(3))
+    again = exposure_specs(60, np.random.default_rng(3))
+    assert specs == again and len({s.code for s in specs}) == 60
+    mutants = [s for s in specs if isinstance(s, SupportSpec)]
+    shapes = [s for s in specs if isinstance(s, OutlierShape)]
+    assert 20 <= len(mutants) <= 40 and len(mutants) + len(shapes) == 60
+    assert {
+        s.family
+        for s in exposure_specs(400, np.random.default_rng(4))
+        if isinstance(s, OutlierShape)
+    } == {"plate", "angle", "block", "ring", "tube", "csg"}
+    for s in mutants:
         assert not _like_a_support(s)
         assert support_mesh(s).is_watertight
-    support_holes = {h for k in SUPPORTS.values() for h in k.holes}
-    mutants = [s for s in specs if s.name.startswith("mutant")]
-    assert 15 <= len(mutants) <= 35
-    assert all(support_holes & set(s.holes) or not s.holes for s in mutants)
+    for s in shapes:
+        mesh = outlier_mesh(s)
+        assert mesh.is_watertight and mesh.volume > 0.0
+        assert 0.005 < float(np.ptp(mesh.vertices, axis=0).max()) < 0.6
+    assert any(s.bosses for s in mutants)
     distractors = distractor_specs(40, np.random.default_rng(3))
     assert not any(d.bosses for d in distractors)
-    assert any(s.bosses for s in mutants)
+
+
+def test_outlier_shapes_hang_from_the_fingers() -> None:
+    """A procedural outlier is held at its top section: the TCP lies within the shape's top
+    15 mm (in the part frame), the finger opening fits its width there, and the render shows
+    the shape near the TCP."""
+    specs = tuple(
+        s for s in exposure_specs(30, np.random.default_rng(5)) if isinstance(s, OutlierShape)
+    )
+    scene = VariantScene(specs[:6])
+    rng = np.random.default_rng(6)
+    try:
+        for s in specs[:6]:
+            v = sample_view(s.code, rng, scene.distractors)
+            p_part_tcp = (invert(v.T_tcp_part) @ np.array([0.0, 0.0, 0.0, 1.0]))[:3]
+            verts = outlier_mesh(s).vertices
+            z_top = verts[:, 2].max()
+            assert z_top - 0.02 - 1e-9 <= p_part_tcp[2] <= z_top - 0.008 + 1e-9
+            top = verts[verts[:, 2] >= z_top - 0.015]
+            assert top[:, 1].min() - 1e-9 <= p_part_tcp[1] <= top[:, 1].max() + 1e-9
+            assert 0.0 < v.width <= np.ptp(top[:, 1]) + 0.001 + 1e-9
+            view = scene.render(v, rng, noisy=False)
+            uv, z = tcp_pixel(view.frame, view.T_world_tcp)
+            u, r = round(uv[0]), round(uv[1])
+            patch = view.frame.depth[r - 20 : r + 21, u - 20 : u + 21]
+            assert np.nanmin(np.abs(patch - z)) < 0.05
+    finally:
+        scene.close()
 
 
 def test_same_seed_same_renders() -> None:

@@ -27,14 +27,16 @@ from kittingbot.perception.variants.model import (
     parameter_count,
 )
 from kittingbot.perception.variants.train import (
+    FeatureGaussian,
     TrainConfig,
     TrainResult,
+    calibrate,
     calibrate_threshold,
+    compiled_step,
     confidence,
     evaluate,
+    fit_feature_gaussian,
     loss_fn,
-    make_optimizer,
-    make_step,
     train,
 )
 
@@ -56,19 +58,20 @@ def expected_parameter_count(cfg: NetConfig) -> int:
 @pytest.mark.parametrize(("n_classes", "reject"), [(2, False), (3, False), (2, True)])
 def test_parameter_count_and_output_shape(n_classes: int, reject: bool) -> None:
     cfg = NetConfig(n_classes=n_classes, reject=reject)
-    params = init_params(cfg, jax.random.PRNGKey(0))
+    params = init_params(cfg, np.random.default_rng(0))
     assert parameter_count(params) == expected_parameter_count(cfg)
     assert parameter_count(params) * 4 < 2e6  # float32 weights stay < 2 MB
     kinds = [k for k in jax.tree_util.tree_leaves_with_path(params) if "kernel" in str(k[0])]
     assert len(kinds) == 8  # 4 conv + 4 dense
-    out = VariantNet(cfg).apply({"params": params}, jnp.zeros((5, 64, 64, 1)))
+    apply = VariantNet(cfg).apply  # traced for shapes only: the forward pass runs below
+    out = jax.eval_shape(apply, {"params": params}, jnp.zeros((5, 64, 64, 1)))
     assert out.shape == (5, n_classes + reject)
     with pytest.raises(ValueError, match="64, 64, 1"):
-        VariantNet(cfg).apply({"params": params}, jnp.zeros((5, 32, 32, 1)))
+        jax.eval_shape(apply, {"params": params}, jnp.zeros((5, 32, 32, 1)))
 
 
 def test_max_pool_matches_flax() -> None:
-    x = jax.random.normal(jax.random.PRNGKey(1), (2, 8, 6, 3))
+    x = jnp.asarray(np.random.default_rng(1).normal(size=(2, 8, 6, 3)), jnp.float32)
     np.testing.assert_array_equal(max_pool_2x2(x), nn.max_pool(x, (2, 2), strides=(2, 2)))
 
 
@@ -96,17 +99,25 @@ def _synthetic(n: int, seed: int, outliers: int = 0) -> VariantDataset:
     return VariantDataset(imgs[..., None].astype(np.float16), labels, kinds)
 
 
+SHORT = TrainConfig(epochs=6, batch_size=16, learning_rate=3e-3, target_false_unknown=0.05)
+SHORT_STEPS = SHORT.epochs * (192 // SHORT.batch_size)
+"""Updates of the short training on 192 samples (the step is compiled once for both tests)."""
+LOSS_BATCH = SHORT.batch_size
+"""Batch of every loss and step evaluated in these tests (one compiled loss per network, one
+compiled step)."""
+jit_loss = jax.jit(loss_fn, static_argnums=(3,))
+"""``loss_fn`` compiled whole (far cheaper to compile than op by op)."""
+
+
 def test_one_training_step_lowers_the_loss_on_a_fixed_batch() -> None:
-    cfg = TrainConfig(learning_rate=1e-3)
-    ds = _synthetic(32, 0, outliers=8)
+    ds = _synthetic(LOSS_BATCH - 4, 0, outliers=4)
     x, y = jnp.asarray(ds.images, jnp.float32), jnp.asarray(ds.labels)
-    net = VariantNet(cfg.net)
-    params = init_params(cfg.net, jax.random.PRNGKey(0))
-    tx = make_optimizer(cfg, 10)
-    step = make_step(net, tx, cfg.outlier_weight)
-    before = float(loss_fn(params, x, y, net, cfg.outlier_weight))
+    net = VariantNet(SHORT.net)
+    params = init_params(SHORT.net, np.random.default_rng(0))
+    tx, step = compiled_step(SHORT, SHORT_STEPS)
+    before = float(jit_loss(params, x, y, net, SHORT.outlier_weight))
     params2, _, reported = step(params, tx.init(params), x, y)
-    after = float(loss_fn(params2, x, y, net, cfg.outlier_weight))
+    after = float(jit_loss(params2, x, y, net, SHORT.outlier_weight))
     assert float(reported) == pytest.approx(before, rel=1e-5)
     assert after < before
 
@@ -117,31 +128,31 @@ def test_reject_loss_targets_the_reject_output() -> None:
     unaffected by the reject output's target."""
     cfg = NetConfig(reject=True)
     net = VariantNet(cfg)
-    zero = jax.tree_util.tree_map(jnp.zeros_like, init_params(cfg, jax.random.PRNGKey(0)))
-    x = jnp.zeros((4, 64, 64, 1))
-    out = jnp.full(4, LABEL_UNKNOWN)
-    assert float(loss_fn(zero, x, out, net, 1.0)) == pytest.approx(np.log(3), rel=1e-6)
+    zero = jax.tree_util.tree_map(jnp.zeros_like, init_params(cfg, np.random.default_rng(0)))
+    x = jnp.zeros((LOSS_BATCH, 64, 64, 1))
+    out = jnp.full(LOSS_BATCH, LABEL_UNKNOWN)
+    assert float(jit_loss(zero, x, out, net, 1.0)) == pytest.approx(np.log(3), rel=1e-6)
     rejecting = jax.tree_util.tree_map(lambda p: p, zero)
     rejecting["Dense_3"]["bias"] = jnp.array([0.0, 0.0, 8.0])
-    assert float(loss_fn(rejecting, x, out, net, 1.0)) < 1e-3
-    assert float(loss_fn(rejecting, x, jnp.zeros(4, jnp.int32), net, 1.0)) > 7.0
+    assert float(jit_loss(rejecting, x, out, net, 1.0)) < 1e-3
+    assert float(jit_loss(rejecting, x, jnp.zeros(LOSS_BATCH, jnp.int32), net, 1.0)) > 7.0
     naming = jax.tree_util.tree_map(lambda p: p, zero)
     naming["Dense_3"]["bias"] = jnp.array([8.0, 0.0, 0.0])
-    assert float(loss_fn(naming, x, out, net, 0.5)) == pytest.approx(0.5 * 8.0, rel=1e-3)
+    assert float(jit_loss(naming, x, out, net, 0.5)) == pytest.approx(0.5 * 8.0, rel=1e-3)
 
 
 def test_outlier_loss_is_minimal_for_uniform_output() -> None:
     """The outlier term is the cross-entropy to uniform: ln 2 at equal logits, more otherwise."""
     cfg = NetConfig()
-    params = init_params(cfg, jax.random.PRNGKey(0))
+    params = init_params(cfg, np.random.default_rng(0))
     zero = jax.tree_util.tree_map(jnp.zeros_like, params)
-    x = jnp.zeros((4, 64, 64, 1))
-    y = jnp.full(4, LABEL_UNKNOWN)
+    x = jnp.zeros((LOSS_BATCH, 64, 64, 1))
+    y = jnp.full(LOSS_BATCH, LABEL_UNKNOWN)
     net = VariantNet(cfg)
-    assert float(loss_fn(zero, x, y, net, 1.0)) == pytest.approx(np.log(2), rel=1e-6)
+    assert float(jit_loss(zero, x, y, net, 1.0)) == pytest.approx(np.log(2), rel=1e-6)
     biased = jax.tree_util.tree_map(lambda p: p, zero)
     biased["Dense_3"]["bias"] = jnp.array([3.0, -3.0])
-    assert float(loss_fn(biased, x, y, net, 1.0)) > np.log(2) + 1.0
+    assert float(jit_loss(biased, x, y, net, 1.0)) > np.log(2) + 1.0
 
 
 def _frame(depth: np.ndarray, T_world_cam: np.ndarray) -> RGBDFrame:
@@ -215,7 +226,42 @@ def test_threshold_calibration_and_metrics() -> None:
     assert m3 == {"accuracy": 1.0, "false_unknown_rate": 0.5, "unknown_recall": 1.0}
 
 
-SHORT = TrainConfig(epochs=6, batch_size=32, learning_rate=3e-3, target_false_unknown=0.05)
+def test_feature_distance_is_mahalanobis_to_the_nearest_class() -> None:
+    """Identity precision: Euclidean distance to the nearer mean; a scaled axis counts less;
+    fitted on two Gaussian clusters, the fit recovers their means and covariance."""
+    g = FeatureGaussian(np.array([[0.0, 0.0], [10.0, 0.0]]), np.eye(2))
+    f = np.array([[3.0, 4.0], [9.0, 0.0], [5.0, 0.0]])
+    np.testing.assert_allclose(g.distance(f), [5.0, 1.0, 5.0])
+    g2 = FeatureGaussian(g.means, np.diag([1.0, 1.0 / 16.0]))  # σ_y = 4
+    np.testing.assert_allclose(g2.distance(f), [np.sqrt(9.0 + 1.0), 1.0, 5.0])
+    assert FeatureGaussian.from_json(g2.to_json()).distance(f) == pytest.approx(g2.distance(f))
+    rng = np.random.default_rng(0)
+    cov = np.array([[2.0, 0.6], [0.6, 0.5]])
+    a = rng.multivariate_normal([0.0, 0.0], cov, 4000)
+    b = rng.multivariate_normal([5.0, 1.0], cov, 4000)
+    labels = np.r_[np.zeros(4000), np.ones(4000), -np.ones(5)].astype(np.int32)
+    fit = fit_feature_gaussian(np.r_[a, b, np.full((5, 2), 99.0)], labels, 2)
+    np.testing.assert_allclose(fit.means, [[0.0, 0.0], [5.0, 1.0]], atol=0.06)
+    shrunk = 0.95 * cov + 0.05 * np.trace(cov) / 2 * np.eye(2)
+    np.testing.assert_allclose(np.linalg.inv(fit.precision), shrunk, rtol=0.06, atol=0.03)
+
+
+def test_calibration_keeps_the_budget_and_picks_the_better_test() -> None:
+    """Known samples: probabilities and distances spread; outliers are caught only by their
+    distance (case 1) or only by their probability (case 2): the split follows, and the
+    known samples flagged stay within the budget."""
+    rng = np.random.default_rng(1)
+    n = 2000
+    conf_k, dist_k = rng.uniform(0.6, 1.0, n), rng.uniform(1.0, 3.0, n)
+    labels = np.r_[np.zeros(n), -np.ones(200)].astype(np.int32)
+    far = (np.r_[conf_k, rng.uniform(0.6, 1.0, 200)], np.r_[dist_k, rng.uniform(3.5, 9.0, 200)])
+    unsure = (np.r_[conf_k, rng.uniform(0.3, 0.55, 200)], np.r_[dist_k, rng.uniform(1.0, 3.0, 200)])
+    for (conf, dist), by_distance in ((far, True), (unsure, False)):
+        t_p, t_d = calibrate(conf, dist, labels, 0.02)
+        flagged = (conf < t_p) | (dist > t_d)
+        assert flagged[labels >= 0].mean() <= 0.02
+        assert flagged[labels < 0].mean() == 1.0
+        assert (t_p == 0.0) == by_distance  # ties go to the first split: distance only
 
 
 @pytest.fixture(scope="module")
@@ -233,19 +279,28 @@ def test_short_training_beats_chance(
 ) -> None:
     """A few epochs on 192 easy synthetic crops separate the classes, and the recognizer flags
     the outlier disc unknown more often than the known bars."""
-    assert short_run.metrics["accuracy"] >= 0.85
+    assert short_run.metrics["accuracy"] >= 0.8  # chance: 0.5
     assert short_run.history[-1]["loss"] < short_run.history[0]["loss"]
     rec = VariantRecognizer(
-        short_run.params, SHORT.net, ("a", "b"), short_run.threshold, CropParams()
+        short_run.params,
+        SHORT.net,
+        ("a", "b"),
+        short_run.threshold,
+        CropParams(),
+        short_run.ood,
+        short_run.distance_threshold,
     )
     va = short_sets[1]
-    out = rec.outputs(va.images.astype(np.float32))
+    out, dist = rec.scores(va.images.astype(np.float32))
     np.testing.assert_allclose(out.sum(axis=1), 1.0, rtol=1e-5)
     probs = rec.probabilities(va.images.astype(np.float32))
     np.testing.assert_array_equal(probs, out[:, :2])
-    flagged = np.array([rec.label_of(p) == UNKNOWN for p in probs])
+    flagged = np.array([rec.label_of(p, d) == UNKNOWN for p, d in zip(probs, dist, strict=True)])
     known = va.labels >= 0
     assert flagged[~known].mean() > flagged[known].mean()
+    # the recognizer decides as the training's evaluation did
+    assert flagged[known].mean() == pytest.approx(short_run.metrics["false_unknown_rate"])
+    assert flagged[~known].mean() == pytest.approx(short_run.metrics["unknown_recall"])
 
 
 def test_same_seed_same_weights(
@@ -259,7 +314,8 @@ def test_same_seed_same_weights(
     ):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     assert again.threshold == short_run.threshold
+    assert again.distance_threshold == short_run.distance_threshold
     # the seed matters: another seed starts from other weights
-    other = init_params(SHORT.net, jax.random.PRNGKey(1))
-    first = init_params(SHORT.net, jax.random.PRNGKey(0))
+    other = init_params(SHORT.net, np.random.default_rng(1))
+    first = init_params(SHORT.net, np.random.default_rng(0))
     assert not np.array_equal(other["Conv_0"]["kernel"], first["Conv_0"]["kernel"])

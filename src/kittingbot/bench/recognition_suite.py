@@ -6,22 +6,25 @@ gripper, rendered with the PTSS noise model and cropped by the same code as the 
 (:func:`~kittingbot.perception.variants.data.view_rng`) and rendered in parallel over spawned
 processes. Known classes: ``es1``, ``es2``. Outliers: the pipe and brackets that are neither
 support. Training and validation draw theirs (each its own pool) from
-:func:`~kittingbot.sim.variant_renders.exposure_specs` (mutants of ES1/ES2 and generic stock);
-the benchmark's unknown brackets come from another generator,
-:func:`~kittingbot.sim.variant_renders.distractor_specs`, that training never sees — the
-benchmark measures the rejection of a kind of bracket the network was not shown.
+:func:`~kittingbot.sim.variant_renders.exposure_specs` (mutants of ES1/ES2 and procedural
+plates, L/T/U/Z profiles, blocks, rings, tubes and CSG unions); the benchmark's unknown brackets
+come from another generator, :func:`~kittingbot.sim.variant_renders.distractor_specs`, that
+training never uses — the benchmark measures the rejection of brackets the network was not
+shown (the training's L profiles are of the same broad kind, drawn by other code from other
+ranges).
 
 :func:`train_recognizer` renders the training and validation sets, trains, calibrates the
-"unknown" threshold on the validation supports and writes weights + metadata (metrics, times).
+"unknown" thresholds (class probability and feature distance) on the validation set and writes
+weights + metadata (metrics, times).
 
 :func:`run` (``kittingbot bench recognition``): ``n`` fresh views of each support, ``n / 2`` of
 the pipe and ``n / 2`` of new brackets, classified by the shipped weights. Metrics: accuracy
 (argmax over the supports), confusion (rows true es1/es2, columns predicted es1/es2/unknown),
 unknown_recall (outliers flagged unknown; per kind too), false_unknown_rate (supports flagged
-unknown), inference_ms_median (one crop → probabilities, after warm-up), train_seconds (from the
-shipped metadata: optimization only, wall; ``train_render_seconds`` and ``train_total_seconds``
-add the rendering of the training data; ``train_cpu_seconds`` is the CPU time of both, which a
-loaded machine does not inflate).
+unknown), inference_ms_median (one crop → probabilities and feature distance, after warm-up),
+train_seconds (from the shipped metadata: optimization and feature fit, wall;
+``train_render_seconds`` and ``train_total_seconds`` add the rendering of the training data;
+``train_cpu_seconds`` is the CPU time of both, which a loaded machine does not inflate).
 """
 
 from __future__ import annotations
@@ -52,6 +55,7 @@ from kittingbot.perception.variants.train import (
     train,
 )
 from kittingbot.sim.variant_renders import (
+    OutlierShape,
     VariantScene,
     distractor_specs,
     exposure_specs,
@@ -60,17 +64,17 @@ from kittingbot.sim.variant_renders import (
 
 CLASSES = ("es1", "es2")
 """The known variants, in output order."""
-OUTLIER_FRACTIONS = {"pipe": 0.1, "bracket": 0.4}
+OUTLIER_FRACTIONS = {"pipe": 0.1, "bracket": 0.6}
 """Outlier samples of each stream in the training and validation sets per known sample: the
 engine pipe and brackets of the data set's pool."""
 BRACKET_POOL = 32
 """Unknown brackets of the benchmark (:func:`~kittingbot.sim.variant_renders.distractor_specs`;
 each bracket sample picks one)."""
-EXPOSURE_POOL = 192
+EXPOSURE_POOL = 400
 """Outlier-exposure shapes of the training and of the validation set
 (:func:`~kittingbot.sim.variant_renders.exposure_specs`, another generator than the
 benchmark's)."""
-VALIDATION_PER_VARIANT = 1000
+VALIDATION_PER_VARIANT = 2000
 """Validation (threshold calibration) views per known variant."""
 CHUNK = 200
 """Views per worker task."""
@@ -94,7 +98,7 @@ class RenderJob:
     crop: CropParams
 
 
-def bracket_pool(seed: int, purpose: int) -> tuple[SupportSpec, ...]:
+def bracket_pool(seed: int, purpose: int) -> tuple[SupportSpec | OutlierShape, ...]:
     """The outlier brackets of a data set: exposure shapes for training and validation (each
     its own draw), distractor brackets of another generator for the benchmark."""
     rng = np.random.default_rng([seed, _POOL_STREAM[purpose]])
@@ -172,6 +176,12 @@ def _counts(per_variant: int) -> dict[str, int]:
     return {**dict.fromkeys(CLASSES, per_variant), **outliers}
 
 
+def _families(pool: tuple[SupportSpec | OutlierShape, ...]) -> dict[str, int]:
+    """Shapes per family in an outlier pool ("mutant" for the support mutants)."""
+    names = [s.family if isinstance(s, OutlierShape) else "mutant" for s in pool]
+    return {f: names.count(f) for f in sorted(set(names))}
+
+
 def _cpu_seconds() -> float:
     """CPU time (s, user + system) of this process and its finished children."""
     own = resource.getrusage(resource.RUSAGE_SELF)
@@ -212,6 +222,8 @@ def train_recognizer(
     meta = {
         "classes": list(CLASSES),
         "threshold": result.threshold,
+        "distance_threshold": result.distance_threshold,
+        "ood": result.ood.to_json(),
         "net": config_dict(config)["net"],
         "train_config": config_dict(config),
         "crop": {
@@ -224,6 +236,7 @@ def train_recognizer(
         "train_counts": _counts(samples_per_variant),
         "validation_counts": _counts(validation_per_variant),
         "failed_crops": {"train": train_failed, "validation": val_failed},
+        "exposure_pool": _families(bracket_pool(seed, Purpose.TRAIN)),
         "seed": seed,
         "render_seconds": render_s,
         "train_seconds": result.train_seconds,
@@ -244,7 +257,7 @@ def train_recognizer(
 
 
 def _inference_ms(rec: VariantRecognizer, images: np.ndarray, reps: int = 200) -> list[float]:
-    """Wall time (ms) of one crop → probabilities, after warm-up."""
+    """Wall time (ms) of one crop → probabilities and feature distance, after warm-up."""
     rec.probabilities(images[:1].astype(np.float32))
     times = []
     for k in range(reps):
@@ -266,13 +279,10 @@ def run(n: int | None, seed: int, console: Console, weights_dir: Path = WEIGHTS_
     t0 = time.perf_counter()
     ds, failed = render_dataset(counts, seed, Purpose.BENCHMARK, rec.crop_params, workers, console)
     render_s = time.perf_counter() - t0
-    probs = np.concatenate(
-        [
-            rec.probabilities(ds.images[i : i + 512].astype(np.float32))
-            for i in range(0, len(ds), 512)
-        ]
-    )
-    labels = [rec.label_of(p) for p in probs]
+    scored = [rec.scores(ds.images[i : i + 512]) for i in range(0, len(ds), 512)]
+    probs = np.concatenate([s[0] for s in scored])[:, : len(CLASSES)]
+    dist = np.concatenate([s[1] for s in scored])
+    labels = [rec.label_of(p, d) for p, d in zip(probs, dist, strict=True)]
     known = ds.labels >= 0
     columns = (*CLASSES, UNKNOWN)
     confusion = np.zeros((len(CLASSES), len(columns)), int)
@@ -307,6 +317,7 @@ def run(n: int | None, seed: int, console: Console, weights_dir: Path = WEIGHTS_
             "counts": confusion.tolist(),
         },
         "threshold": rec.threshold,
+        "distance_threshold": rec.distance_threshold,
         "counts": counts,
         "render_seconds": render_s,
         "render_workers": workers,

@@ -24,11 +24,15 @@ PTSS distance 0.6–1.5 m and its elevation, the background box, and the sensor 
 
 from __future__ import annotations
 
+import functools
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass
 
+import manifold3d
 import mujoco
 import numpy as np
+import trimesh
 from numpy.typing import NDArray
 
 from kittingbot.assets.parts.cad import (
@@ -43,6 +47,7 @@ from kittingbot.assets.parts.cad import (
 )
 from kittingbot.assets.robot import (
     FINGER_JOINTS,
+    GRIPPER,
     ROBOT_XML,
     TCP_SITE,
     mujoco_principal_pixel,
@@ -83,6 +88,9 @@ BOX_GAP_RANGE = (0.25, 1.2)
 background box (the box never occludes the part)."""
 PARKED = np.array([0.0, 0.0, -50.0])
 """Where unused shapes wait (below the floor, out of every view)."""
+HIDDEN_GROUP = 5
+"""Geom group of the shapes not in the current view: not drawn (the renderer shows groups
+0–2), so a scene with hundreds of outlier meshes renders as fast as one with three."""
 
 _KNOWN_SHAPES = ("es1", "es2", "pipe")
 
@@ -167,9 +175,9 @@ def _like_a_support(s: SupportSpec) -> bool:
 
 def _mutant_spec(code: str, rng: np.random.Generator) -> SupportSpec:
     """ES1 or ES2 with one to three visible changes (flange ±12–30 mm, plate length ±20–50 mm,
-    plate height ±15–40 mm, other ribs, boss added/removed/moved, a much thicker plate); a rib
-    change alone is too subtle and comes with a flange change; redrawn while
-    :func:`_like_a_support`."""
+    plate height ±15–40 mm, other ribs, boss added/removed/moved, a much thicker plate, 0–5
+    holes Ø 6–26 mm re-drawn); a rib change alone is too subtle and comes with a flange change;
+    redrawn while :func:`_like_a_support` (so a hole change always comes with another)."""
     while True:
         spec = _mutate(code, rng)
         if not _like_a_support(spec):
@@ -181,7 +189,7 @@ def _mutate(code: str, rng: np.random.Generator) -> SupportSpec:
     L, H, t = base.plate_length, base.plate_height, base.plate_thickness
     fl, tf = base.flange_length, base.flange_thickness
     ribs, bosses, holes = base.ribs, base.bosses, base.holes
-    changes = list(rng.choice(6, size=int(rng.integers(1, 4)), replace=False))
+    changes = list(rng.choice(7, size=int(rng.integers(1, 4)), replace=False))
     if changes == [3]:
         changes = [3, 0]
     for c in changes:
@@ -205,8 +213,13 @@ def _mutate(code: str, rng: np.random.Generator) -> SupportSpec:
                 d = rng.uniform(0.02, 0.035)
                 bosses = (Boss(float(x), float(z), float(d), float(rng.uniform(0.008, 0.02))),)
                 holes = (*holes, Hole(float(x), float(z), float(0.45 * d)))
-        else:
+        elif c == 5:
             t = float(rng.uniform(0.015, 0.03))
+        else:
+            holes = tuple(
+                Hole(float(rng.uniform(-0.4, 0.4) * L), float(rng.uniform(0.15, 0.6) * H), d)
+                for d in rng.uniform(0.006, 0.026, int(rng.integers(0, 6)))
+            )
     ribs = tuple(r for r in ribs if abs(r.x) < L / 2 - r.thickness) if fl >= 0.015 else ()
     ribs = tuple(
         Rib(r.x, r.thickness, min(r.leg_y, 0.9 * fl), min(r.leg_z, 0.6 * (H - tf))) for r in ribs
@@ -217,44 +230,261 @@ def _mutate(code: str, rng: np.random.Generator) -> SupportSpec:
     return SupportSpec(f"mutant {code}", code, L, H, t, fl, tf, ribs, holes, bosses)
 
 
-def _stock_spec(code: str, rng: np.random.Generator) -> SupportSpec:
-    """Generic stock: a flat plate, a thick block or a long angle profile, sizes mostly outside
-    the supports' (plate 0.04–0.32 × 0.03–0.22 m, 3–60 mm thick, flange none or 10–120 mm)."""
-    form = int(rng.integers(3))
-    if form == 0:  # plate
-        L, H, t = rng.uniform(0.05, 0.3), rng.uniform(0.04, 0.2), rng.uniform(0.003, 0.012)
-        fl, tf = 0.0, t
-    elif form == 1:  # block
-        L, H, t = rng.uniform(0.04, 0.16), rng.uniform(0.03, 0.12), rng.uniform(0.02, 0.06)
-        fl, tf = 0.0, t
-    else:  # angle profile
-        L, H = rng.uniform(0.2, 0.32), rng.uniform(0.03, 0.22)
-        t = rng.uniform(0.003, 0.012)
-        fl, tf = rng.uniform(0.01, 0.12), rng.uniform(0.003, 0.012)
-    holes = []
-    for _ in range(int(rng.integers(0, 4))):
-        d = rng.uniform(0.006, 0.03)
-        holes.append(Hole(float(rng.uniform(-0.4, 0.4) * L), float(rng.uniform(0.2, 0.6) * H), d))
-    return SupportSpec(
-        f"stock {code}",
-        code,
-        float(L),
-        float(H),
-        float(t),
-        float(fl),
-        float(tf),
-        (),
-        _fit_holes(tuple(holes), L, H, tf),
+@dataclass(frozen=True)
+class Solid:
+    """A CSG primitive of an :class:`OutlierShape` (m, deg). ``kind`` "box": ``size`` its
+    (x, y, z) extents; "cylinder": ``size`` = (outer diameter, inner diameter — 0 for a solid
+    one, length) along its local z; "wedge": a right-triangle prism, ``size`` = (thickness
+    along x, leg along +y, leg along −z) with the right angle at ``center``. ``center`` (3,)
+    and ``rotation_deg`` (3,) (about the global x, then y, then z axis, as ``manifold3d``)
+    place it in the shape frame. Any numbers given are stored as tuples of 3 Python floats
+    (hashable, comparable)."""
+
+    kind: str
+    size: tuple[float, ...]
+    center: tuple[float, ...] = (0.0, 0.0, 0.0)
+    rotation_deg: tuple[float, ...] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        for name in ("size", "center", "rotation_deg"):
+            v = tuple(float(x) for x in getattr(self, name))
+            if len(v) != 3:
+                raise ValueError(f"Solid.{name} needs 3 numbers, got {len(v)}")
+            object.__setattr__(self, name, v)
+
+
+@dataclass(frozen=True)
+class OutlierShape:
+    """A procedural training outlier (not a support): the union of ``solids`` minus ``cuts``,
+    in a frame with z up (it is grasped from above across its top section, fingers closing
+    along y). ``family``: plate, angle (L/T/U/Z profiles), block, ring, tube or csg."""
+
+    name: str
+    code: str
+    family: str
+    solids: tuple[Solid, ...]
+    cuts: tuple[Solid, ...] = ()
+
+
+_SEGMENTS = 24
+"""Segments of a cylinder's circle in outlier meshes."""
+
+
+def _manifold(s: Solid) -> manifold3d.Manifold:
+    if s.kind == "box":
+        m = manifold3d.Manifold.cube(s.size, center=True)
+    elif s.kind == "wedge":
+        t, ly, lz = s.size
+        pts = [(x, y, z) for x in (-t / 2, t / 2) for y, z in ((0, 0), (ly, 0), (0, -lz))]
+        m = manifold3d.Manifold.hull_points(pts)
+    elif s.kind == "cylinder":
+        d, d_in, length = s.size
+        m = manifold3d.Manifold.cylinder(length, d / 2, circular_segments=_SEGMENTS, center=True)
+        if d_in > 0.0:
+            bore = manifold3d.Manifold.cylinder(
+                length + 0.002, d_in / 2, circular_segments=_SEGMENTS, center=True
+            )
+            m = m - bore
+    else:
+        raise ValueError(f"unknown primitive kind {s.kind!r}")
+    return m.rotate(s.rotation_deg).translate(s.center)
+
+
+@functools.lru_cache(maxsize=1024)
+def outlier_mesh(shape: OutlierShape) -> trimesh.Trimesh:
+    """Watertight mesh (m, shape frame) of ``shape`` (cached)."""
+    body = manifold3d.Manifold.batch_boolean(
+        [_manifold(s) for s in shape.solids], manifold3d.OpType.Add
+    )
+    if shape.cuts:
+        cuts = manifold3d.Manifold.batch_boolean(
+            [_manifold(s) for s in shape.cuts], manifold3d.OpType.Add
+        )
+        body = body - cuts
+    mesh = body.to_mesh()
+    return trimesh.Trimesh(
+        np.asarray(mesh.vert_properties[:, :3], np.float64),
+        np.asarray(mesh.tri_verts, np.int64),
+        process=False,
     )
 
 
-def exposure_specs(n: int, rng: np.random.Generator) -> tuple[SupportSpec, ...]:
-    """``n`` outlier-exposure shapes for training (seeded), codes ``x<k>``: two thirds mutants
-    of ES1/ES2 (one to three visible changes), one third generic stock (plates, blocks, angle
-    profiles). A different generator from :func:`distractor_specs` (the benchmark's unknown
-    brackets), so the benchmark's outliers are of a kind the network never saw."""
+@functools.lru_cache(maxsize=1024)
+def _top_section(shape: OutlierShape) -> tuple[float, float, float, float, float]:
+    """(x_lo, x_hi, y_lo, y_hi, z_top) m of the mesh's vertices within 15 mm of its top: where
+    the fingers close."""
+    v = outlier_mesh(shape).vertices
+    z_top = float(v[:, 2].max())
+    top = v[v[:, 2] >= z_top - 0.015]
+    lo, hi = top.min(axis=0), top.max(axis=0)
+    return float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]), z_top
+
+
+def _y_holes(
+    rng: np.random.Generator, n: int, x_half: float, z_lo: float, z_hi: float, d_max: float
+) -> list[Solid]:
+    """``n`` through-holes along y, Ø 5 mm … ``d_max``, inside x ∈ ±x_half, z ∈ [z_lo, z_hi]."""
+    out = []
+    for _ in range(n):
+        d = rng.uniform(0.005, max(d_max, 0.0055))
+        if x_half <= d / 2 + 0.002 or z_hi - z_lo <= d + 0.004:
+            continue
+        x = rng.uniform(-x_half + d / 2 + 0.002, x_half - d / 2 - 0.002)
+        z = rng.uniform(z_lo + d / 2 + 0.002, z_hi - d / 2 - 0.002)
+        out.append(Solid("cylinder", (d, 0.0, 0.2), (x, 0.0, z), (90.0, 0.0, 0.0)))
+    return out
+
+
+def _plate_shape(rng: np.random.Generator) -> tuple[tuple[Solid, ...], tuple[Solid, ...]]:
+    """An upright plate 0.05–0.32 × 0.03–0.22 m, 3–20 mm thick, 0–8 holes, 0–2 slots."""
+    L, H, t = rng.uniform(0.05, 0.32), rng.uniform(0.03, 0.22), rng.uniform(0.003, 0.02)
+    cuts = _y_holes(rng, int(rng.integers(0, 9)), L / 2, 0.0, H, min(0.04, 0.6 * H))
+    for _ in range(int(rng.integers(0, 3))):
+        w, ln = rng.uniform(0.006, 0.015), rng.uniform(0.015, min(0.06, 0.6 * L))
+        x, z = rng.uniform(-0.3, 0.3) * L, rng.uniform(0.25, 0.6) * H
+        cuts.append(Solid("box", (ln, 0.2, w), (x, 0.0, z)))
+    plate = Solid("box", (L, t, H), (0.0, 0.0, H / 2))
+    return (plate,), tuple(cuts)
+
+
+def _angle_shape(rng: np.random.Generator) -> tuple[tuple[Solid, ...], tuple[Solid, ...]]:
+    """An L (55 %: the supports' own topology, the hardest negatives), T, U or Z profile: plate
+    0.04–0.34 × 0.03–0.24 m, 3–16 mm thick, flanges 10–110 mm, 0–4 stiffeners, 0–7 plate holes,
+    0–3 flange holes; never ES1/ES2-like (an L profile within 20 mm of their plate and 12 mm of
+    their flanges is redrawn)."""
+    while True:
+        form = str(rng.choice(["L", "T", "U", "Z"], p=[0.55, 0.15, 0.15, 0.15]))
+        L, H = rng.uniform(0.04, 0.34), rng.uniform(0.03, 0.24)
+        t, f, tf = rng.uniform(0.003, 0.016), rng.uniform(0.01, 0.11), rng.uniform(0.003, 0.016)
+        near = abs(L - 0.165) < 0.02 and abs(H - 0.10) < 0.02
+        if not (form == "L" and near and min(abs(f - 0.040), abs(f - 0.055)) < 0.012):
+            break
+    solids = [Solid("box", (L, t, H), (0.0, 0.0, H / 2))]
+    top = H - tf / 2
+    if form == "T":
+        solids.append(Solid("box", (L, 2 * f + t, tf), (0.0, 0.0, top)))
+    else:
+        solids.append(Solid("box", (L, f + t, tf), (0.0, f / 2, top)))
+    if form in ("U", "Z"):
+        sign = 1.0 if form == "U" else -1.0
+        solids.append(Solid("box", (L, f + t, tf), (0.0, sign * f / 2, tf / 2)))
+    for x in rng.uniform(-0.45 * L, 0.45 * L, int(rng.integers(0, 5))):
+        if f > 0.015:
+            size = (rng.uniform(0.004, 0.012), rng.uniform(0.4, 0.9) * f, rng.uniform(0.3, 0.7) * H)
+            solids.append(Solid("wedge", size, (float(x), t / 2 - 0.001, H - tf + 0.001)))
+    cuts = _y_holes(rng, int(rng.integers(0, 8)), L / 2, tf, H - tf, min(0.035, 0.5 * H))
+    for _ in range(int(rng.integers(0, 4))):
+        d = rng.uniform(0.005, min(0.025, max(0.8 * f, 0.0055)))
+        if f > d + 0.006:
+            x = rng.uniform(-0.45, 0.45) * L
+            cuts.append(Solid("cylinder", (d, 0.0, 0.1), (x, t / 2 + f / 2, top)))
+    return tuple(solids), tuple(cuts)
+
+
+def _block_shape(rng: np.random.Generator) -> tuple[tuple[Solid, ...], tuple[Solid, ...]]:
+    """A block 20–180 mm per side with 0–2 pockets, 0–4 holes and maybe a chamfered edge."""
+    size = rng.uniform(0.02, 0.18, 3)
+    body = (Solid("box", tuple(size), (0.0, 0.0, size[2] / 2)),)
+    cuts = []
+    for _ in range(int(rng.integers(0, 3))):
+        p = size * rng.uniform(0.2, 0.6, 3)
+        c = (rng.uniform(-0.3, 0.3, 3) * size) + np.array([0.0, 0.0, size[2] / 2])
+        c[int(rng.integers(3))] += size[2] / 2  # open to one face
+        cuts.append(Solid("box", tuple(p), tuple(c)))
+    for _ in range(int(rng.integers(0, 5))):
+        d = rng.uniform(0.005, 0.4 * min(size[0], size[2]))
+        x, z = rng.uniform(-0.35, 0.35) * size[0], rng.uniform(0.15, 0.85) * size[2]
+        cuts.append(Solid("cylinder", (d, 0.0, 1.0), (x, 0.0, z), (90.0, 0.0, 0.0)))
+    if rng.random() < 0.4:
+        e = rng.uniform(0.3, 0.7) * min(size[1], size[2])
+        cuts.append(Solid("box", (1.0, e, e), (0.0, size[1] / 2, size[2]), (45.0, 0.0, 0.0)))
+    return tuple(body), tuple(cuts)
+
+
+def _ring_shape(rng: np.random.Generator) -> tuple[tuple[Solid, ...], tuple[Solid, ...]]:
+    """An upright ring or disc: Ø 40–220 mm, bore 0–85 % of it, 5–40 mm thick (axis y)."""
+    d = rng.uniform(0.04, 0.22)
+    bore = rng.uniform(0.3, 0.85) * d if rng.random() < 0.8 else 0.0
+    t = rng.uniform(0.005, 0.04)
+    ring = Solid("cylinder", (d, bore, t), (0.0, 0.0, d / 2), (90.0, 0.0, 0.0))
+    cuts = _y_holes(rng, int(rng.integers(0, 5)), 0.35 * d, 0.15 * d, 0.85 * d, 0.15 * d)
+    return (ring,), tuple(cuts) if bore == 0.0 else ()
+
+
+def _tube_shape(rng: np.random.Generator) -> tuple[tuple[Solid, ...], tuple[Solid, ...]]:
+    """A straight tube or rod along x, 50–380 mm long, Ø 12–90 mm (hollow to 85 %), maybe with
+    a branch below or a flange ring at one end."""
+    length, d = rng.uniform(0.05, 0.38), rng.uniform(0.012, 0.09)
+    bore = rng.uniform(0.4, 0.85) * d if rng.random() < 0.7 else 0.0
+    solids = [Solid("cylinder", (d, bore, length), (0.0, 0.0, 0.0), (0.0, 90.0, 0.0))]
+    u = rng.random()
+    if u < 0.3:
+        db, lb = rng.uniform(0.3, 0.9) * d, rng.uniform(0.03, 0.15)
+        x = rng.uniform(-0.35, 0.35) * length
+        solids.append(Solid("cylinder", (db, 0.0, lb), (x, 0.0, -lb / 2)))
+    elif u < 0.5:
+        df, tf = rng.uniform(1.4, 2.5) * d, rng.uniform(0.005, 0.02)
+        x = (length / 2 - tf / 2) * (1.0 if rng.random() < 0.5 else -1.0)
+        solids.append(Solid("cylinder", (df, bore, tf), (x, 0.0, 0.0), (0.0, 90.0, 0.0)))
+    return tuple(solids), ()
+
+
+def _csg_shape(rng: np.random.Generator) -> tuple[tuple[Solid, ...], tuple[Solid, ...]]:
+    """A random union of 2–6 boxes and cylinders (each centred inside the previous one's
+    bounds, turned by multiples of 15°) minus 0–3 cylinders."""
+    solids: list[Solid] = []
+    c = np.zeros(3)
+    for _ in range(int(rng.integers(2, 7))):
+        rot = tuple(float(15.0 * k) for k in rng.integers(0, 12, 3))
+        if rng.random() < 0.6:
+            size = rng.uniform(0.008, 0.15, 3)
+            solids.append(Solid("box", tuple(size), tuple(c), rot))
+            extent = size
+        else:
+            d, ln = rng.uniform(0.01, 0.1), rng.uniform(0.005, 0.2)
+            bore = rng.uniform(0.3, 0.8) * d if rng.random() < 0.3 else 0.0
+            solids.append(Solid("cylinder", (d, bore, ln), tuple(c), rot))
+            extent = np.array([d, d, ln])
+        c = c + rng.uniform(-0.45, 0.45, 3) * extent.max()
+    cuts = [
+        Solid(
+            "cylinder",
+            (rng.uniform(0.005, 0.03), 0.0, 0.4),
+            tuple(rng.uniform(-0.05, 0.05, 3)),
+            tuple(float(90.0 * k) for k in rng.integers(0, 2, 3)),
+        )
+        for _ in range(int(rng.integers(0, 4)))
+    ]
+    return tuple(solids), tuple(cuts)
+
+
+_FAMILIES = {
+    "plate": _plate_shape,
+    "angle": _angle_shape,
+    "block": _block_shape,
+    "ring": _ring_shape,
+    "tube": _tube_shape,
+    "csg": _csg_shape,
+}
+_FAMILY_WEIGHTS = {"plate": 0.15, "angle": 0.35, "block": 0.1, "ring": 0.1, "tube": 0.1, "csg": 0.2}
+
+
+def outlier_shape(code: str, rng: np.random.Generator) -> OutlierShape:
+    """One procedural outlier of a family drawn by ``_FAMILY_WEIGHTS`` (seeded)."""
+    names = list(_FAMILY_WEIGHTS)
+    family = names[int(rng.choice(len(names), p=list(_FAMILY_WEIGHTS.values())))]
+    solids, cuts = _FAMILIES[family](rng)
+    return OutlierShape(f"{family} {code}", code, family, solids, cuts)
+
+
+def exposure_specs(n: int, rng: np.random.Generator) -> tuple[SupportSpec | OutlierShape, ...]:
+    """``n`` outlier-exposure shapes for training (seeded), codes ``x<k>``: half mutants of
+    ES1/ES2 (one to three visible changes; :class:`SupportSpec`), half procedural shapes of six
+    families (:func:`outlier_shape`: plates, L/T/U/Z profiles, blocks, rings, tubes, random
+    CSG unions). Other code and parameter ranges than :func:`distractor_specs` (the
+    benchmark's unknown brackets), which training never uses."""
     return tuple(
-        _mutant_spec(f"x{k}", rng) if rng.random() < 2 / 3 else _stock_spec(f"x{k}", rng)
+        _mutant_spec(f"x{k}", rng) if rng.random() < 0.5 else outlier_shape(f"x{k}", rng)
         for k in range(n)
     )
 
@@ -292,6 +522,22 @@ def _support_grasp(spec: SupportSpec, rng: np.random.Generator) -> tuple[F64, fl
     return swing @ invert(T_part_tcp), float(width)
 
 
+def _shape_grasp(shape: OutlierShape, rng: np.random.Generator) -> tuple[F64, float]:
+    """A top grasp across the top section of a procedural outlier (fingers along y), at a
+    random offset along it, 8–20 mm deep, with the supports' swing; returns ``T_tcp_part`` and
+    the finger opening (≤ the gripper's stroke)."""
+    x_lo, x_hi, y_lo, y_hi, z_top = _top_section(shape)
+    x = (x_lo + x_hi) / 2 + rng.uniform(-0.3, 0.3) * (x_hi - x_lo)
+    depth = rng.uniform(0.008, 0.02)
+    p = np.array([x, (y_lo + y_hi) / 2, z_top - depth])
+    T_part_tcp = T_from_Rt(np.diag([-1.0, 1.0, -1.0]), p)
+    swing = T_from_Rt(rot_y(rng.uniform(-SWING_MAX, SWING_MAX)) @ rot_z(rng.normal(0, 0.03)), 0 * p)
+    if rng.random() < 0.5:
+        swing = swing @ T_from_Rt(rot_z(np.pi), 0 * p)
+    width = min(y_hi - y_lo + rng.uniform(-0.001, 0.001), GRIPPER.stroke)
+    return swing @ invert(T_part_tcp), float(width)
+
+
 def _pipe_grasp(rng: np.random.Generator) -> tuple[F64, float]:
     """A top grasp across the hose (as ``free_gripper.pipe_grasp``) at a random arc length."""
     c = PIPE.centerline(201)
@@ -316,14 +562,19 @@ def _look_at(p_cam: F64, target: F64) -> F64:
 
 
 def sample_view(
-    shape: str, rng: np.random.Generator, specs: dict[str, SupportSpec] | None = None
+    shape: str,
+    rng: np.random.Generator,
+    specs: Mapping[str, SupportSpec | OutlierShape] | None = None,
 ) -> ViewParams:
     """Random view of ``shape`` ("es1", "es2", "pipe" or a distractor code in ``specs``)."""
-    all_specs = {**SUPPORTS, **(specs or {})}
+    all_specs: dict[str, SupportSpec | OutlierShape] = {**SUPPORTS, **(specs or {})}
+    spec = all_specs.get(shape)
     if shape == "pipe":
         T_tcp_part, width = _pipe_grasp(rng)
-    elif shape in all_specs:
-        T_tcp_part, width = _support_grasp(all_specs[shape], rng)
+    elif isinstance(spec, SupportSpec):
+        T_tcp_part, width = _support_grasp(spec, rng)
+    elif isinstance(spec, OutlierShape):
+        T_tcp_part, width = _shape_grasp(spec, rng)
     else:
         raise InputError(f"unknown shape {shape!r}; known: pipe, {', '.join(all_specs)}")
     tilt = rng.uniform(0.0, TILT_MAX)
@@ -404,7 +655,7 @@ class VariantScene:
 
     CAMERA = "variant_cam"
 
-    def __init__(self, distractors: tuple[SupportSpec, ...] = ()) -> None:
+    def __init__(self, distractors: tuple[SupportSpec | OutlierShape, ...] = ()) -> None:
         self.distractors = {s.code: s for s in distractors}
         with warnings.catch_warnings():  # names are kept as in the robot MJCF on purpose
             warnings.filterwarnings("ignore", message="Attach")
@@ -419,6 +670,10 @@ class VariantScene:
             for j in ("iiwa_joint_6", "iiwa_joint_7", *FINGER_JOINTS)
         }
         self._tcp = m.site(TCP_SITE).id
+        self._shape_geom = {
+            name: m.geom(f"shape_{name}_visual").id for name in (*_KNOWN_SHAPES, *self.distractors)
+        }
+        self._shown: str | None = None
         self._cid = camera_id(m, self.CAMERA)
         self._box_geom = m.geom("background_box").id
         self._renderer = _DepthIdRenderer(m, WINDOW_PX, WINDOW_PX)
@@ -456,7 +711,7 @@ class VariantScene:
             mat = RUBBER_MATERIAL if name == "pipe" else METAL_MATERIAL
             self._add_shape(spec, name, mesh.name, mat)
         for code, s in self.distractors.items():
-            tm = support_mesh(s)
+            tm = support_mesh(s) if isinstance(s, SupportSpec) else outlier_mesh(s)
             mesh = spec.add_mesh(name=f"mesh_{code}")
             mesh.uservert = np.asarray(tm.vertices, dtype=np.float64).ravel().tolist()
             mesh.userface = np.asarray(tm.faces, dtype=np.int32).ravel().tolist()
@@ -483,6 +738,7 @@ class VariantScene:
             material=material,
             contype=0,
             conaffinity=0,
+            group=HIDDEN_GROUP,
         )
 
     def _materials(self) -> NDArray[np.uint8]:
@@ -516,9 +772,12 @@ class VariantScene:
         mujoco.mj_kinematics(m, d)
         T_arm_tcp = self._T_world_tcp()
         self._set_mocap("arm", v.T_world_tcp @ invert(T_arm_tcp))
-        for name in (*_KNOWN_SHAPES, *self.distractors):
-            T = v.T_world_tcp @ v.T_tcp_part if name == v.shape else T_from_Rt(np.eye(3), PARKED)
-            self._set_mocap(f"shape_{name}", T)
+        if self._shown is not None:
+            self._set_mocap(f"shape_{self._shown}", T_from_Rt(np.eye(3), PARKED))
+            m.geom_group[self._shape_geom[self._shown]] = HIDDEN_GROUP
+        self._set_mocap(f"shape_{v.shape}", v.T_world_tcp @ v.T_tcp_part)
+        m.geom_group[self._shape_geom[v.shape]] = 0
+        self._shown = v.shape
         m.geom_size[self._box_geom] = np.where(v.box_half > 0, v.box_half, 0.01)
         self._set_mocap("background", v.T_world_box)
         self._set_mocap("camera", v.T_world_cam @ np.diag([1.0, -1.0, -1.0, 1.0]))
@@ -576,10 +835,14 @@ __all__ = [
     "DISTANCE_RANGE",
     "FIELD_M",
     "WINDOW_PX",
+    "OutlierShape",
+    "Solid",
     "VariantScene",
     "VariantView",
     "ViewParams",
     "distractor_specs",
     "exposure_specs",
+    "outlier_mesh",
+    "outlier_shape",
     "sample_view",
 ]

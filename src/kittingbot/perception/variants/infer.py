@@ -2,9 +2,10 @@
 
 :func:`recognize` crops the frame around the projected TCP (``crop.py``), runs the network and
 answers a class name, or ``UNKNOWN`` when the largest class probability is below the calibrated
-threshold (the network's reject output, if it has one, takes the rest of the probability) or
-when no usable crop exists. The shipped weights in ``weights/`` load on first
-use; ``kittingbot train-recognizer`` rebuilds them.
+threshold (the network's reject output, if it has one, takes the rest of the probability), when
+the crop's features lie beyond the calibrated Mahalanobis distance from every class
+(``train.FeatureGaussian``), or when no usable crop exists. The shipped weights in ``weights/``
+load on first use; ``kittingbot train-recognizer`` rebuilds them.
 """
 
 from __future__ import annotations
@@ -15,15 +16,20 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 from numpy.typing import NDArray
 
 from kittingbot.core.records import RGBDFrame
 from kittingbot.perception.variants.crop import Crop, CropParams, crop_at_tcp
-from kittingbot.perception.variants.model import NetConfig, VariantNet, logits
-from kittingbot.perception.variants.train import METADATA_FILE, WEIGHTS_FILE, load_weights
+from kittingbot.perception.variants.model import NetConfig
+from kittingbot.perception.variants.train import (
+    METADATA_FILE,
+    WEIGHTS_FILE,
+    FeatureGaussian,
+    forward_fn,
+    load_weights,
+)
 
 F64 = NDArray[np.float64]
 
@@ -39,7 +45,9 @@ class VariantPrediction:
     (n_classes,) the classes' softmax outputs in the order of ``classes`` (NaN when no crop was
     possible); ``confidence`` the largest of them; ``crop`` the network's input; ``reason`` why
     the answer is ``UNKNOWN`` (empty otherwise); ``reject_probability`` the network's "none of
-    them" output (0 for a network without one): with it the probabilities sum to 1."""
+    them" output (0 for a network without one): with it the probabilities sum to 1;
+    ``feature_distance`` the Mahalanobis distance of the crop's features to the nearest class
+    (NaN without a feature model or crop)."""
 
     label: str
     probabilities: F64
@@ -48,10 +56,13 @@ class VariantPrediction:
     crop: Crop
     reason: str = ""
     reject_probability: float = 0.0
+    feature_distance: float = float("nan")
 
 
 class VariantRecognizer:
-    """A loaded network with its classes, crop geometry and threshold; apply is jitted."""
+    """A loaded network with its classes, crop geometry, probability ``threshold`` and
+    optional feature model ``ood`` with its ``distance_threshold``; the forward pass is jitted
+    (one compiled function per network configuration and input batch size)."""
 
     def __init__(
         self,
@@ -60,6 +71,8 @@ class VariantRecognizer:
         classes: tuple[str, ...],
         threshold: float,
         crop: CropParams,
+        ood: FeatureGaussian | None = None,
+        distance_threshold: float = float("inf"),
     ) -> None:
         if len(classes) != net.n_classes:
             raise ValueError(f"{len(classes)} class names for {net.n_classes} outputs")
@@ -68,8 +81,9 @@ class VariantRecognizer:
         self.classes = classes
         self.threshold = float(threshold)
         self.crop_params = crop
-        model = VariantNet(net)
-        self._apply = jax.jit(lambda p, x: jax.nn.softmax(logits(model, p, x)))
+        self.ood = ood
+        self.distance_threshold = float(distance_threshold)
+        self._forward = forward_fn(net)
 
     @classmethod
     def from_dir(cls, directory: Path = WEIGHTS_DIR) -> VariantRecognizer:
@@ -80,27 +94,54 @@ class VariantRecognizer:
             n["n_classes"], tuple(n["conv_features"]), tuple(n["hidden"]), n.get("reject", False)
         )
         params = load_weights(directory / WEIGHTS_FILE, net)
+        ood = FeatureGaussian.from_json(meta["ood"]) if "ood" in meta else None
         return cls(
-            params, net, tuple(meta["classes"]), meta["threshold"], CropParams(**meta["crop"])
+            params,
+            net,
+            tuple(meta["classes"]),
+            meta["threshold"],
+            CropParams(**meta["crop"]),
+            ood,
+            meta.get("distance_threshold", float("inf")),
         )
+
+    def scores(self, images: NDArray[np.floating[Any]]) -> tuple[F64, F64]:
+        """Softmax (n, n_outputs) — the classes, then the reject output if the network has
+        one — and feature distances (n,) (NaN without a feature model) of crops (n, 64, 64)
+        or (n, 64, 64, 1)."""
+        x = np.asarray(images, np.float32)
+        if x.ndim == 3:
+            x = x[..., None]
+        probs, feats = self._forward(self.params, jnp.asarray(x))
+        dist = self.ood.distance(np.asarray(feats)) if self.ood else np.full(len(x), np.nan)
+        return np.asarray(probs, dtype=np.float64), dist
 
     def outputs(self, images: NDArray[np.float32]) -> F64:
         """Softmax (n, n_outputs) of crops (n, 64, 64) or (n, 64, 64, 1): the classes, then the
         reject output if the network has one."""
-        x = np.asarray(images, np.float32)
-        if x.ndim == 3:
-            x = x[..., None]
-        return np.asarray(self._apply(self.params, jnp.asarray(x)), dtype=np.float64)
+        return self.scores(images)[0]
 
     def probabilities(self, images: NDArray[np.float32]) -> F64:
         """The classes' softmax outputs (n, n_classes) of crops (n, 64, 64) or (n, 64, 64, 1)."""
         return self.outputs(images)[:, : self.net.n_classes]
 
-    def label_of(self, probs: F64) -> str:
-        """Class name, or ``UNKNOWN`` below the threshold, of one vector of class
-        probabilities (n_classes,)."""
-        k = int(np.argmax(probs))
-        return self.classes[k] if probs[k] >= self.threshold else UNKNOWN
+    def why_unknown(self, probs: F64, distance: float = float("nan")) -> str:
+        """Why class probabilities (n_classes,) with feature ``distance`` are ``UNKNOWN``;
+        empty when they name a class."""
+        conf = float(np.max(probs))
+        if conf < self.threshold:
+            return f"confidence {conf:.3f} < {self.threshold:.3f}"
+        if distance > self.distance_threshold:
+            return f"feature distance {distance:.2f} > {self.distance_threshold:.2f}"
+        return ""
+
+    def label_of(self, probs: F64, distance: float = float("nan")) -> str:
+        """Class name, or ``UNKNOWN`` (below the probability threshold or beyond the distance
+        threshold), of one vector of class probabilities (n_classes,) and its feature
+        distance (NaN: no distance test)."""
+        if self.why_unknown(probs, distance):
+            return UNKNOWN
+        return self.classes[int(np.argmax(probs))]
 
     def recognize(self, frame: RGBDFrame, T_world_tcp: F64) -> VariantPrediction:
         """Recognize the part held at ``T_world_tcp`` (4, 4, world; from the arm's kinematics)
@@ -111,13 +152,14 @@ class VariantRecognizer:
             return VariantPrediction(
                 UNKNOWN, nan, float("nan"), self.classes, crop, crop.reason, float("nan")
             )
-        out = self.outputs(crop.image[None])[0]
-        probs = out[: self.net.n_classes]
-        reject = float(out[self.net.n_classes]) if self.net.reject else 0.0
-        label = self.label_of(probs)
+        out, dist = self.scores(crop.image[None])
+        probs = out[0, : self.net.n_classes]
+        reject = float(out[0, self.net.n_classes]) if self.net.reject else 0.0
+        d = float(dist[0])
+        reason = self.why_unknown(probs, d)
+        label = UNKNOWN if reason else self.classes[int(np.argmax(probs))]
         conf = float(probs.max())
-        reason = "" if label != UNKNOWN else f"confidence {conf:.3f} < {self.threshold:.3f}"
-        return VariantPrediction(label, probs, conf, self.classes, crop, reason, reject)
+        return VariantPrediction(label, probs, conf, self.classes, crop, reason, reject, d)
 
 
 @functools.lru_cache(maxsize=1)

@@ -4,14 +4,21 @@ Loss: cross-entropy on the known classes plus, on outlier samples (label ``LABEL
 pipe or a bracket that is neither variant), weighted by ``outlier_weight`` ("outlier exposure",
 Hendrycks et al., ICLR 2019): with a reject output (``NetConfig.reject``) the cross-entropy to
 it, without one the cross-entropy to the uniform distribution over the classes. A part is
-"unknown" when its largest class probability (:func:`confidence`) is below ``threshold``,
-calibrated on held-out known samples so that at most ``target_false_unknown`` of them are
-rejected. AdamW with a cosine schedule; the JAX PRNG key and
-the shuffling generator both come from ``seed`` (CPU XLA: same seed, same weights).
+"unknown" when its largest class probability (:func:`confidence`) is below ``threshold`` or when
+its last hidden features lie farther than ``distance_threshold`` from every class
+(:class:`FeatureGaussian`: class means and a shared covariance fitted on the training supports'
+features, Mahalanobis distance — Lee et al., NeurIPS 2018). Both thresholds are calibrated on
+the validation set only (:func:`calibrate`): together they reject at most
+``target_false_unknown`` of its known samples, and of the splits of that budget between them the
+one that flags most validation outliers is kept. AdamW with a cosine schedule; the initial
+weights and the shuffling both come from ``seed`` (CPU XLA: same seed, same weights). The
+compiled update and forward functions are cached per configuration, so a second training of the
+same configuration in a process does not compile again.
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import time
 from collections.abc import Callable
@@ -27,7 +34,14 @@ from flax import serialization
 from numpy.typing import NDArray
 
 from kittingbot.perception.variants.data import LABEL_UNKNOWN, VariantDataset, batches
-from kittingbot.perception.variants.model import NetConfig, VariantNet, init_params, logits
+from kittingbot.perception.variants.model import (
+    NetConfig,
+    VariantNet,
+    init_params,
+    logits,
+    logits_and_features,
+    param_shapes,
+)
 
 WEIGHTS_FILE = "recognizer.msgpack"
 METADATA_FILE = "metadata.json"
@@ -49,16 +63,64 @@ class TrainConfig:
 
 
 @dataclass(frozen=True)
+class FeatureGaussian:
+    """Class-conditional Gaussians with a shared covariance in the network's last hidden
+    feature space: ``means`` (n_classes, d), ``precision`` (d, d) the inverse of the shrunk
+    shared covariance."""
+
+    means: NDArray[np.float64]
+    precision: NDArray[np.float64]
+
+    def distance(self, features: NDArray[Any]) -> NDArray[np.float64]:
+        """Mahalanobis distance (n,) of features (n, d) to the nearest class mean."""
+        f = np.asarray(features, np.float64)
+        diff = f[:, None, :] - self.means[None, :, :]  # (n, k, d)
+        d2 = np.einsum("nkd,de,nke->nk", diff, self.precision, diff)
+        return np.asarray(np.sqrt(np.maximum(d2.min(axis=1), 0.0)), np.float64)
+
+    def to_json(self) -> dict[str, list[list[float]]]:
+        """Plain lists for ``metadata.json``."""
+        return {"means": self.means.tolist(), "precision": self.precision.tolist()}
+
+    @staticmethod
+    def from_json(d: dict[str, list[list[float]]]) -> FeatureGaussian:
+        """Inverse of :meth:`to_json`."""
+        return FeatureGaussian(np.asarray(d["means"], np.float64), np.asarray(d["precision"]))
+
+
+SHRINKAGE = 0.05
+"""Weight of the isotropic part (mean variance × identity) in the shared covariance: keeps it
+invertible when ReLU features are dead or collinear."""
+
+
+def fit_feature_gaussian(
+    features: NDArray[Any], labels: NDArray[np.int32], n_classes: int
+) -> FeatureGaussian:
+    """Class means and shrunk shared covariance of the known samples' features (n, d)."""
+    f = np.asarray(features, np.float64)
+    known = labels >= 0
+    means = np.stack([f[labels == k].mean(axis=0) for k in range(n_classes)])
+    centred = f[known] - means[labels[known]]
+    cov = centred.T @ centred / max(len(centred) - n_classes, 1)
+    iso = np.trace(cov) / cov.shape[0]
+    cov = (1.0 - SHRINKAGE) * cov + SHRINKAGE * max(iso, 1e-12) * np.eye(cov.shape[0])
+    return FeatureGaussian(means, np.linalg.inv(cov))
+
+
+@dataclass(frozen=True)
 class TrainResult:
     """Trained ``params`` (pytree), the calibrated ``threshold`` on the largest probability,
-    ``history`` per epoch (mean training loss, validation accuracy), ``train_seconds`` (wall,
-    s, optimization only) and validation ``metrics``."""
+    the feature model ``ood`` and its ``distance_threshold``, ``history`` per epoch (mean
+    training loss, validation accuracy), ``train_seconds`` (wall, s, optimization and the
+    feature fit) and validation ``metrics``."""
 
     params: Any
     threshold: float
     history: list[dict[str, float]]
     train_seconds: float
     metrics: dict[str, float]
+    ood: FeatureGaussian
+    distance_threshold: float
 
 
 def loss_fn(
@@ -93,17 +155,57 @@ def make_step(
     return step
 
 
+@functools.lru_cache(maxsize=8)
+def compiled_step(
+    config: TrainConfig, steps: int
+) -> tuple[optax.GradientTransformation, Callable[..., Any]]:
+    """The optimizer and jitted update of :func:`train` for ``config`` and ``steps`` updates
+    (cached: built and compiled once per process)."""
+    tx = make_optimizer(config, steps)
+    return tx, make_step(VariantNet(config.net), tx, config.outlier_weight)
+
+
+@functools.lru_cache(maxsize=8)
+def forward_fn(config: NetConfig) -> Callable[[Any, jax.Array], tuple[jax.Array, jax.Array]]:
+    """Jitted ``(params, x) -> (softmax (b, n_outputs), features (b, hidden[-1]))`` of
+    ``config``'s network (one per configuration)."""
+    net = VariantNet(config)
+
+    @jax.jit
+    def forward(params: Any, x: jax.Array) -> tuple[jax.Array, jax.Array]:
+        out, feats = logits_and_features(net, params, x)
+        return jax.nn.softmax(out), feats
+
+    return forward
+
+
+def predict(
+    params: Any, config: NetConfig, images: NDArray[Any], batch: int = 512
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Softmax probabilities (n, n_outputs) and last hidden features (n, hidden[-1]) of crops
+    (n, 64, 64, 1), in batches of ``min(batch, n)`` (the last one padded: one compiled
+    shape)."""
+    forward = forward_fn(config)
+    batch = max(min(batch, len(images)), 1)
+    probs, feats = [], []
+    for i in range(0, len(images), batch):
+        x = np.asarray(images[i : i + batch], np.float32)
+        m = len(x)
+        if m < batch:
+            x = np.concatenate([x, np.zeros((batch - m, *x.shape[1:]), np.float32)])
+        p, f = forward(params, jnp.asarray(x))
+        probs.append(np.asarray(p)[:m])
+        feats.append(np.asarray(f)[:m])
+    if not probs:
+        return np.zeros((0, config.n_outputs)), np.zeros((0, config.hidden[-1]))
+    return np.concatenate(probs).astype(np.float64), np.concatenate(feats).astype(np.float64)
+
+
 def predict_probs(
     params: Any, config: NetConfig, images: NDArray[Any], batch: int = 512
 ) -> NDArray[np.float64]:
     """Softmax probabilities (n, n_outputs) of crops (n, 64, 64, 1)."""
-    net = VariantNet(config)
-    apply = jax.jit(lambda p, x: jax.nn.softmax(logits(net, p, x)))
-    out = [
-        np.asarray(apply(params, jnp.asarray(images[i : i + batch], jnp.float32)))
-        for i in range(0, len(images), batch)
-    ]
-    return np.concatenate(out).astype(np.float64) if out else np.zeros((0, config.n_outputs))
+    return predict(params, config, images, batch)[0]
 
 
 def confidence(probs: NDArray[np.float64], n_classes: int) -> NDArray[np.float64]:
@@ -120,19 +222,64 @@ def calibrate_threshold(max_prob_known: NDArray[np.float64], target_false_unknow
     return float(np.quantile(max_prob_known, target_false_unknown, method="lower"))
 
 
+def calibrate(
+    conf: NDArray[np.float64],
+    distance: NDArray[np.float64],
+    labels: NDArray[np.int32],
+    target_false_unknown: float,
+    splits: tuple[float, ...] = (0.0, 0.25, 0.5, 0.75, 1.0),
+) -> tuple[float, float]:
+    """(probability threshold, distance threshold) from validation samples: their largest
+    class probabilities ``conf`` (n,), feature distances ``distance`` (n,) and ``labels``. For
+    each split ``s`` the probability test may reject ``s · target`` of the known samples and
+    the distance test ``(1 − s) · target``; the split that flags the most outliers (if any)
+    wins, ties to the first."""
+    known = labels >= 0
+    if not known.any():
+        raise ValueError("threshold calibration needs known samples")
+    best: tuple[float, float, float] | None = None
+    for s in splits:
+        t_p = calibrate_threshold(conf[known], s * target_false_unknown) if s > 0 else 0.0
+        t_d = (
+            float(
+                np.quantile(
+                    distance[known], 1.0 - (1.0 - s) * target_false_unknown, method="higher"
+                )
+            )
+            if s < 1
+            else float("inf")
+        )
+        flagged = (conf[~known] < t_p) | (distance[~known] > t_d)
+        recall = float(flagged.mean()) if (~known).any() else 0.0
+        if best is None or recall > best[0]:
+            best = (recall, t_p, t_d)
+    assert best is not None
+    return best[1], best[2]
+
+
 def evaluate(
-    probs: NDArray[np.float64], labels: NDArray[np.int32], threshold: float, n_classes: int
+    probs: NDArray[np.float64],
+    labels: NDArray[np.int32],
+    threshold: float,
+    n_classes: int,
+    distance: NDArray[np.float64] | None = None,
+    distance_threshold: float = float("inf"),
 ) -> dict[str, float]:
-    """accuracy (argmax over the classes on known samples), false_unknown_rate (known below the
-    threshold), unknown_recall (outliers below the threshold); NaN where a set is empty."""
+    """accuracy (argmax over the classes on known samples), false_unknown_rate (known flagged),
+    unknown_recall (outliers flagged); a sample is flagged below the probability ``threshold``
+    or beyond ``distance_threshold`` (when ``distance`` (n,) is given); NaN where a set is
+    empty."""
     known = labels >= 0
     conf = confidence(probs, n_classes)
+    flagged = conf < threshold
+    if distance is not None:
+        flagged |= distance > distance_threshold
     arg = probs[:, :n_classes].argmax(axis=1)
     nan = float("nan")
     return {
         "accuracy": float((arg[known] == labels[known]).mean()) if known.any() else nan,
-        "false_unknown_rate": float((conf[known] < threshold).mean()) if known.any() else nan,
-        "unknown_recall": float((conf[~known] < threshold).mean()) if (~known).any() else nan,
+        "false_unknown_rate": float(flagged[known].mean()) if known.any() else nan,
+        "unknown_recall": float(flagged[~known].mean()) if (~known).any() else nan,
     }
 
 
@@ -146,14 +293,12 @@ def train(
     """Train on ``train_ds``, calibrate the threshold and evaluate on ``val_ds``."""
     if (train_ds.labels >= config.net.n_classes).any():
         raise ValueError(f"labels must be < n_classes = {config.net.n_classes} or {LABEL_UNKNOWN}")
-    net = VariantNet(config.net)
     n = config.net.n_classes
     rng = np.random.default_rng([seed, 11])
-    params = init_params(config.net, jax.random.PRNGKey(seed))
+    params = init_params(config.net, np.random.default_rng([seed, 12]))
     steps = config.epochs * (len(train_ds) // config.batch_size)
-    tx = make_optimizer(config, steps)
+    tx, step = compiled_step(config, steps)
     opt_state = tx.init(params)
-    step = make_step(net, tx, config.outlier_weight)
     history: list[dict[str, float]] = []
     t0 = time.perf_counter()
     for epoch in range(config.epochs):
@@ -168,12 +313,16 @@ def train(
         if log is not None:
             loss_mean = history[-1]["loss"]
             log(f"epoch {epoch + 1}/{config.epochs}: loss {loss_mean:.4f}, val acc {acc:.4f}")
+    known_train = np.flatnonzero(train_ds.labels >= 0)
+    _, feats = predict(params, config.net, train_ds.images[known_train])
+    ood = fit_feature_gaussian(feats, train_ds.labels[known_train], n)
     train_seconds = time.perf_counter() - t0
-    probs = predict_probs(params, config.net, val_ds.images)
-    known = val_ds.labels >= 0
-    threshold = calibrate_threshold(confidence(probs, n)[known], config.target_false_unknown)
-    metrics = evaluate(probs, val_ds.labels, threshold, n)
-    return TrainResult(params, threshold, history, train_seconds, metrics)
+    probs, val_feats = predict(params, config.net, val_ds.images)
+    dist = ood.distance(val_feats)
+    conf = confidence(probs, n)
+    threshold, d_max = calibrate(conf, dist, val_ds.labels, config.target_false_unknown)
+    metrics = evaluate(probs, val_ds.labels, threshold, n, dist, d_max)
+    return TrainResult(params, threshold, history, train_seconds, metrics, ood, d_max)
 
 
 def save_weights(out_dir: Path, params: Any, metadata: dict[str, Any]) -> Path:
@@ -188,7 +337,7 @@ def save_weights(out_dir: Path, params: Any, metadata: dict[str, Any]) -> Path:
 
 def load_weights(path: Path, config: NetConfig) -> Any:
     """Parameters of ``config``'s network from a ``recognizer.msgpack`` file."""
-    target = init_params(config, jax.random.PRNGKey(0))
+    target = jax.tree_util.tree_map(lambda s: np.zeros(s.shape, s.dtype), param_shapes(config))
     return serialization.from_bytes(target, path.read_bytes())
 
 
@@ -200,16 +349,22 @@ def config_dict(config: TrainConfig) -> dict[str, Any]:
 __all__ = [
     "METADATA_FILE",
     "WEIGHTS_FILE",
+    "FeatureGaussian",
     "TrainConfig",
     "TrainResult",
+    "calibrate",
     "calibrate_threshold",
+    "compiled_step",
     "confidence",
     "config_dict",
     "evaluate",
+    "fit_feature_gaussian",
+    "forward_fn",
     "load_weights",
     "loss_fn",
     "make_optimizer",
     "make_step",
+    "predict",
     "predict_probs",
     "save_weights",
     "train",
