@@ -131,6 +131,7 @@ def test_a_part_counts_as_kitted_only_when_the_wrist_camera_sees_it_in_the_compa
     from types import SimpleNamespace
 
     import kittingbot.mission.skills as skills_module
+    from kittingbot.assets.robot import GRIPPER
     from kittingbot.core.rng import make_rng
     from kittingbot.core.transforms import transform_points
     from kittingbot.execution.fake_robot import FakeRobot
@@ -159,3 +160,6 @@ def test_a_part_counts_as_kitted_only_when_the_wrist_camera_sees_it_in_the_compa
     res = skills.place(robot, PickTask("es1", "es1_box", 2), MissionState(State.PLACE))
     assert res.outcome.value == outcome
     assert res.reason.startswith(reason)
+    # regression (seed 0): opened only as far as the grasp, a support stayed wedged between
+    # the fingers; the release opens the gripper fully
+    assert robot.gripper_state().width == pytest.approx(GRIPPER.stroke)

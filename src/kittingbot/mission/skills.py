@@ -34,7 +34,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from kittingbot.assets.containers import klt, slotted_insert
-from kittingbot.assets.robot import KLT_FLOOR_BELOW_RIM, KLT_INNER, PTSS_CAMERA, WRIST_CAMERA
+from kittingbot.assets.robot import (
+    GRIPPER,
+    KLT_FLOOR_BELOW_RIM,
+    KLT_INNER,
+    PTSS_CAMERA,
+    WRIST_CAMERA,
+)
 from kittingbot.config.schema import Scenario
 from kittingbot.core.errors import SimulationError
 from kittingbot.core.transforms import invert, se2_to_T
@@ -100,7 +106,9 @@ class SkillParams:
     part's lowest point above the kit floor at release. ``retreat``: straight up after release.
     ``payload_kg``, ``held_sphere_tip`` (1, 4) and ``upright_max_angle`` model the held part for
     planning. ``field_*``: the arm planner's distance field around the base.
-    ``skip_radius``: grasps this close to a part that was put back are not tried again.
+    ``release_width``: opening (m) at the kit — wide: a part opened on only as far as its grasp
+    stayed wedged between the fingers. ``skip_radius``: grasps this close to a part that was
+    put back are not tried again.
     ``looks``: PTSS frames the recognizer may try; ``show_tcp_base`` (m, base frame): where
     the part is shown to the PTSS.
     """
@@ -115,6 +123,7 @@ class SkillParams:
     linear_speed_scale: float = 0.25
     place_clearance: float = 0.02
     retreat: float = 0.12
+    release_width: float = GRIPPER.stroke
     payload_kg: float = 0.6
     held_sphere_tip: tuple[float, float, float, float] = (0.0, 0.0, 0.03, 0.05)
     upright_max_angle: float = float(np.radians(30.0))
@@ -595,7 +604,7 @@ class KittingSkills:
         if why:
             return StepResult(Outcome.FAILED, why)
         held = robot.gripper_state().width >= self.p.min_held_width  # else it slipped out
-        self._gripper(self._open_width(), self.p.open_s)
+        self._gripper(self.p.release_width, self.p.open_s)
         T_up = T_down.copy()
         T_up[2, 3] += self.p.retreat
         why = self._move_linear(T_up)
