@@ -209,6 +209,29 @@ def test_pipes_are_separated_and_an_occluded_hose_is_joined() -> None:
     )
 
 
+def test_a_short_visible_piece_of_a_hidden_hose_is_a_fragment_not_a_part() -> None:
+    # hose 1 lies under a board except for its last 6 cm: that end could belong to any hose
+    r = PIPE.outer_radius
+    z0 = BOX.floor_z + r
+    poses = [_T(0.0, 0.09, z0), _T(0.0, -0.07, z0)]
+    board = [_cuboid(_T(-0.045, -0.07, z0 + r + 0.02), [0.16, 0.06, 0.003])]
+    frame, masks = render_scene(
+        [*(pipe_spheres(T) for T in poses), board],
+        container_cuboids(None),
+        np.random.default_rng(2),
+    )
+    res = segment_content(frame, T_WORLD_BOX, BOX, PartKind.PIPE)
+    assert res.ok and len(res.segments) == 1
+    assert iou(res.segments[0].mask, masks[0]) > 0.9
+    end = [u for u in res.unknown if iou(u.mask, masks[1]) > 0.5]
+    assert len(end) == 1 and "fragment" in end[0].reason
+    # without the length limit the fragment would be reported as a hose
+    keep = segment_content(
+        frame, T_WORLD_BOX, BOX, PartKind.PIPE, params=SegmentationParams(pipe_min_length=0.0)
+    )
+    assert max(iou(sg.mask, masks[1]) for sg in keep.segments) > 0.5
+
+
 def test_centre_line_and_cylinders_of_known_shapes() -> None:
     rng = np.random.default_rng(1)
     # top half of a straight hose along x at axis height 0.05

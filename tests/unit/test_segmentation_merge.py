@@ -15,9 +15,14 @@ from kittingbot.perception.segmentation import (
     CentreLine,
     HeightMap,
     SegmentationParams,
+    _cluster_kernel,
     _grow_kernel,
+    _normals_kernel,
+    _pixels_by_label,
+    _split_wide,
     join_cost,
     merge_occluded,
+    piece_ends,
 )
 
 P = SegmentationParams()
@@ -81,6 +86,101 @@ def test_merge_joins_the_pieces_of_one_hose_and_keeps_a_neighbour_apart() -> Non
     long = [line_along_x(-0.2, -0.04), line_along_x(0.04, 0.2)]
     short = SegmentationParams(merge_max_length=0.3 / PIPE.length)
     assert sorted(sorted(g) for g in merge_occluded(long, OCCLUDED, short)) == [[0], [1]]
+
+
+def hose_patch(
+    heading: float, s0: float, s1: float, rng: np.random.Generator, n: int = 3000
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Top surface points (n, 3) and noisy unit normals (n, 3) of a hose lying along ``heading``
+    (rad, box xy) between arc lengths ``s0`` … ``s1`` from the origin, axis at ``AXIS_Z``; and
+    the axis direction (2,)."""
+    t = np.array([np.cos(heading), np.sin(heading)])
+    side = np.array([-t[1], t[0], 0.0])
+    s = rng.uniform(s0, s1, n)
+    phi = rng.uniform(0.25, np.pi - 0.25, n)
+    nrm = np.cos(phi)[:, None] * side + np.sin(phi)[:, None] * np.array([0.0, 0.0, 1.0])
+    pts = np.column_stack([s * t[0], s * t[1], np.full(n, AXIS_Z)]) + R * nrm
+    nrm = nrm + rng.normal(0.0, 0.15, nrm.shape)
+    return pts, nrm / np.linalg.norm(nrm, axis=1, keepdims=True), t
+
+
+def test_piece_ends_of_a_short_patch_follow_the_hose_not_its_outline() -> None:
+    # a 20 mm stretch of a 35 mm hose: wider than long, its principal axis runs across it
+    rng = np.random.default_rng(0)
+    pts, nrm, t = hose_patch(0.5, -0.01, 0.01, rng)
+    line = line_along_x(-0.01, 0.01)  # a (wrong) centre line across the hose
+    ends = piece_ends(line, pts, nrm, P)
+    assert len(ends) == 2
+    for q, tan in ends:
+        assert abs(float(tan @ t)) > np.cos(np.deg2rad(8.0))  # along the hose
+        assert abs(float(q[:2] @ t)) == pytest.approx(0.01, abs=0.003)  # at the patch ends
+        assert q[2] == pytest.approx(AXIS_Z, abs=0.003)  # on the axis, one radius below the top
+    assert float(ends[0][1] @ ends[1][1]) < -0.99  # pointing outwards, opposite ways
+    # without normals there is nothing better than the centre line
+    blind = piece_ends(line, pts, np.full_like(nrm, np.nan), P)
+    assert np.allclose(blind[1][1], [1.0, 0.0])
+
+
+def test_piece_ends_of_a_long_piece_reach_its_last_visible_point() -> None:
+    rng = np.random.default_rng(1)
+    pts, nrm, t = hose_patch(0.0, -0.1, 0.1, rng)
+    line = line_along_x(-0.09, 0.09)  # bin centres stop short of the ends
+    ends = piece_ends(line, pts, nrm, P)
+    assert [q[0] for q, _ in ends] == pytest.approx([-0.1, 0.1], abs=0.004)
+    assert all(abs(float(tan @ t)) > np.cos(np.deg2rad(3.0)) for _, tan in ends)
+
+
+def test_merge_uses_the_given_piece_ends() -> None:
+    # two pieces whose centre lines point away from each other join when their ends (as
+    # :func:`piece_ends` gives them) face each other across the occluder
+    lines: list[CentreLine | None] = [line_along_x(-0.16, -0.04), line_along_x(0.04, 0.16)]
+    facing = [[(A, EAST)], [(B, WEST)]]
+    assert sorted(sorted(g) for g in merge_occluded(lines, OCCLUDED, P, facing)) == [[0, 1]]
+    away = [[(A, WEST)], [(B, EAST)]]
+    assert sorted(sorted(g) for g in merge_occluded(lines, OCCLUDED, P, away)) == [[0], [1]]
+
+
+def pressed_hoses(gap: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Organized top surface (h, w, 3) of two hoses along y, side by side with their axes
+    ``gap`` closer than touching (pressed together: a shallow groove between them), its content
+    mask, normals, and the x (w,) of each pixel column; 0.7 × 1 mm pixels."""
+    h, w = 60, 120
+    vv, uu = np.mgrid[0:h, 0:w]
+    x, y = uu * 0.0007, vv * 0.001
+    c1 = 0.02 + R
+    c2 = c1 + 2 * R - gap
+    z = np.maximum(
+        np.sqrt(np.maximum(R**2 - (x - c1) ** 2, 0)), np.sqrt(np.maximum(R**2 - (x - c2) ** 2, 0))
+    )
+    pts = np.stack([x, y, z], -1).astype(np.float32)
+    content = z > 0
+    normals = np.empty_like(pts)
+    _normals_kernel(pts, content, P.normal_px, np.array([0.05, 0.03, 0.5]), normals)
+    return pts, content, normals, x[0]
+
+
+def test_split_wide_separates_two_hoses_pressed_together() -> None:
+    pts, content, normals, x = pressed_hoses(0.008)
+    labels = np.empty(content.shape, np.int32)
+    n = _cluster_kernel(pts, content, normals, P.pipe_window_px, P.pipe_link, P.concave_tol, labels)
+    counts = np.bincount(labels[labels >= 0])
+    big = int(np.argmax(counts))
+    assert counts[big] > 0.9 * content.sum()  # the groove is too shallow: one cluster
+    was = labels == big
+    core = _pixels_by_label(labels.ravel(), n)
+    m = _split_wide(pts, normals, labels, core, [big], n, P)
+    assert m == n + 1
+    left = labels[was & (x[None, :] < 0.02 + R)]
+    right = labels[was & (x[None, :] > 0.02 + 2 * R)]
+    lv, rv = np.unique(left[left >= 0]), np.unique(right[right >= 0])
+    assert len(lv) == 1 and len(rv) == 1 and lv[0] != rv[0]  # one hose each side of the groove
+    # a lone hose is not split
+    one = content & (x[None, :] < 0.02 + R + 0.012)
+    labels1 = np.empty(content.shape, np.int32)
+    n1 = _cluster_kernel(pts, one, normals, P.pipe_window_px, P.pipe_link, P.concave_tol, labels1)
+    core1 = _pixels_by_label(labels1.ravel(), n1)
+    biggest = [int(np.argmax([len(c) for c in core1]))]
+    assert _split_wide(pts, normals, labels1, core1, biggest, n1, P) == n1
 
 
 def test_grow_gives_left_out_pixels_back_without_crossing_a_depth_step() -> None:

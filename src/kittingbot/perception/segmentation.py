@@ -9,13 +9,17 @@
 3. Engine pipes: the hoses touch each other in the pile, so a plain distance threshold merges
    them: the points are smoothed (edge-preserving), crease pixels (lower than their
    surroundings: the groove between two touching hoses, the ground beside a hose on top) are
-   left out and the rest is clustered by distance. Each cluster is then fitted
-   segment-wise: a centre line (bins along its principal axis, hose axis one radius below the
-   top surface) and straight cylinder pieces along it (split where the centre line leaves a
-   cylinder by more than ``cylinder_tol``). A hose with another lying across it is seen as
-   pieces: pairs of piece ends are scored by :func:`join_cost` (gap, height step, sideways
-   offset, turn, and whether the hidden stretch is covered by something higher) and joined
-   cheapest first into one hose at most a hose long (:func:`merge_occluded`).
+   left out and the rest is clustered by distance (clusters wider than a hose again, more
+   strictly). Each cluster is then fitted segment-wise: a centre line (bins along its principal
+   axis, hose axis one radius below the top surface) and straight cylinder pieces along it
+   (split where the centre line leaves a cylinder by more than ``cylinder_tol``). A hose with
+   another lying across it is seen as pieces: each piece's ends and outward tangents come from
+   :func:`piece_ends` (the surface normals' axis, not only the principal axis: a short patch
+   between two crossing hoses is as wide as it is long); pairs of piece ends are scored by
+   :func:`join_cost` (gap, height step, sideways offset, turn, and whether the hidden stretch
+   is covered by something higher) and joined cheapest first into one hose at most a hose long
+   (:func:`merge_occluded`). Joined segments shorter than ``pipe_min_length`` are fragments,
+   returned as ``UNKNOWN``.
 4. Every kind: the kept clusters grow back over the content pixels that clustering left out
    (creases, flying pixels at edges, depth dropouts, fragments too small to be a cluster) by a
    breadth-first search that does not cross depth steps (:func:`_grow_kernel`); a segment's
@@ -82,19 +86,25 @@ class SegmentationParams:
     within ``smooth_band`` are flying pixels (between a part's edge and what lies behind it)
     and are dropped from the content. Links between pipe pixels are also refused where the
     surface turns concave by more than ``concave_tol`` (normals over ``normal_px`` px).
-    ``min_points``: smaller clusters are dropped as noise. The kept clusters then grow back over
-    the content pixels they left out (creases, flying pixels, small fragments), up to
-    ``grow_px`` px, each step within ``grow_link`` (:func:`_grow_kernel`); the points of a
-    segment are its cluster's, its mask is the grown region. ``fill_px``: holes (no depth) of a
-    mask up to this radius are closed. ``bin``: centre-line bin length of pipes;
-    ``cylinder_tol``: largest deviation of the centre line from one cylinder piece.
+    ``min_points``: smaller clusters are dropped as noise. A pipe cluster whose median
+    visible width is above ``split_width`` hose diameters (two hoses pressed together at one
+    height, the groove between them too shallow for a crease) is clustered again with
+    ``split_link`` and ``split_concave_tol`` (:func:`_split_wide`). The kept clusters then
+    grow back over the content pixels they left out (creases, flying pixels, small
+    fragments), up to ``grow_px`` px, each step within ``grow_link`` (:func:`_grow_kernel`);
+    the points of a segment are its cluster's, its mask is the grown region. ``fill_px``:
+    holes (no depth) of a mask up to this radius are closed. ``bin``: centre-line bin length
+    of pipes; ``cylinder_tol``: largest deviation of the centre line from one cylinder piece.
     ``max_fit_points``: fits use at most about this many points. ``pipe_min_width``: a pipe
     segment's median visible width is at least this many hose diameters (a hose lying beside
     a higher one shows a strip). ``top_band``: a part's top
     height is the median of its points within this of its 95th height percentile (unbiased
     by the axial noise on a flat top). Pieces of one hose cut by a hose lying across it are
     joined (:func:`merge_occluded`, :func:`join_cost`; ``merge_*``, height map of
-    ``occluder_cell``).
+    ``occluder_cell``) at their ends from :func:`piece_ends` (``short_piece``,
+    ``short_min_spread``, ``end_radius``). ``pipe_min_length``: a pipe segment (after joining)
+    whose centre line is shorter is a fragment that cannot be told apart from the end of a
+    hose hidden elsewhere, and is returned as ``UNKNOWN``.
     """
 
     wall_margin: float = 0.010
@@ -120,18 +130,25 @@ class SegmentationParams:
     max_fit_points: int = 2000
     top_band: float = 0.015
     occluder_cell: float = 0.004
-    merge_gap: float = 0.16
+    merge_gap: float = 0.25
     merge_angle_deg: float = 70.0
-    merge_free_gap: float = 0.03
+    merge_free_gap: float = 0.05
     merge_top_tol: float = 0.005
     merge_dz_scale: float = 0.04
     merge_lateral_scale: float = 0.10
-    merge_open_scale: float = 0.10
+    merge_open_scale: float = 0.20
     merge_max_cost: float = 3.0
     merge_max_length: float = 1.1
     pipe_min_width: float = 0.25
+    pipe_min_length: float = 0.10
     grow_link: float = 0.006
     grow_px: int = 10
+    short_piece: float = 0.06
+    split_width: float = 1.5
+    split_link: float = 0.002
+    split_concave_tol: float = 0.15
+    end_radius: float = 0.035
+    short_min_spread: float = 0.02
 
 
 @dataclass(frozen=True)
@@ -575,18 +592,37 @@ def _principal_axes(points_box: F64) -> tuple[F64, F64, F64]:
     axes = np.zeros((3, 3))
     axes[:2, 0], axes[:2, 1], axes[2, 2] = a0, a1, 1.0
     local = (points_box - c) @ axes
-    srt = np.sort(local, axis=0)
-    n = len(srt) - 1
-    lo, hi = srt[round(0.01 * n)], srt[round(0.99 * n)]  # nearest-rank 1st, 99th
+    n = len(local) - 1
+    k_lo, k_hi = round(0.01 * n), round(0.99 * n)  # nearest-rank 1st, 99th
+    part = np.partition(local, [k_lo, k_hi], axis=0)
+    lo, hi = part[k_lo], part[k_hi]
     ext = hi - lo
     return c, axes, ext
 
 
+@njit(cache=True)
+def _counting_sort_kernel(flat: I32, n: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Flat indices of the pixels with a label 0 … n − 1, grouped by label in increasing index
+    order, and the (n + 1,) start of each label's run."""
+    starts = np.zeros(n + 1, np.int64)
+    for i in range(len(flat)):
+        if flat[i] >= 0:
+            starts[flat[i] + 1] += 1
+    for k in range(n):
+        starts[k + 1] += starts[k]
+    fill = starts[:-1].copy()
+    order = np.empty(starts[n], np.int64)
+    for i in range(len(flat)):
+        k = flat[i]
+        if k >= 0:
+            order[fill[k]] = i
+            fill[k] += 1
+    return order, starts
+
+
 def _pixels_by_label(flat: I32, n: int) -> list[NDArray[np.int64]]:
-    """Flat pixel indices of each label 0 … n − 1 (−1: none)."""
-    inside = np.flatnonzero(flat >= 0)
-    order = inside[np.argsort(flat[inside], kind="stable")]
-    starts = np.searchsorted(flat[order], np.arange(n + 1))
+    """Flat pixel indices of each label 0 … n − 1 (−1: none), in increasing order."""
+    order, starts = _counting_sort_kernel(np.ascontiguousarray(flat), n)
     return [order[starts[k] : starts[k + 1]] for k in range(n)]
 
 
@@ -703,6 +739,7 @@ def _classify(
     line: CentreLine | None,
     container: ContainerModel,
     min_width: float,
+    min_length: float,
 ) -> str:
     """Empty string when the cluster fits a part of ``kind``, else why not (``min_width``: of a
     hose's visible width, in diameters)."""
@@ -718,8 +755,8 @@ def _classify(
             return f"top {height * 1e3:.0f} mm above the floor is no standing support"
         return ""
     assert line is not None
-    if line.points_box.shape[0] < 3:
-        return "too short for a hose"
+    if line.points_box.shape[0] < 3 or line.length < min_length:
+        return f"{line.length * 1e3:.0f} mm seen: a fragment, too short to tell which hose"
     w = float(np.median(line.width))
     d = PIPE.outer_diameter
     if not min_width * d <= w <= 1.5 * d:
@@ -791,6 +828,62 @@ def _ends(line: CentreLine | None) -> list[tuple[F64, F64]]:
     return out
 
 
+def piece_ends(
+    line: CentreLine | None, points_box: F64, normals_box: F64, p: SegmentationParams
+) -> list[tuple[F64, F64]]:
+    """(axis end point (3,), outward unit tangent (2,)) of both ends of a hose piece (box frame).
+
+    A cylinder's normals all lie across its axis, so the local axis is the direction of least
+    spread of the normals. Pieces at least ``short_piece`` long: the ends of their centre line,
+    each turned to the axis of the normals within ``end_radius`` of it (when that is within 45°:
+    the bins of an end cut obliquely by an occluder's edge bend the centre line) and moved out
+    to the last visible point along it (bin centres stop short of the end). Shorter pieces (a
+    patch of a hose seen between two hoses lying across it) are about as wide as long, so their
+    principal axis says little: the axis of all their normals, the ends at the extremes of the
+    points along it, at the axis height. ``points_box`` (n, 3) m and ``normals_box`` (n, 3)
+    unit (NaN rows: no normal) of the piece. Where the normals do not fix an axis (fewer than
+    30, spread below ``short_min_spread``, axis steeper than 45°) the centre line's ends are
+    kept."""
+    ok = np.all(np.isfinite(normals_box), axis=1)
+    if line is not None and line.length >= p.short_piece:
+        out = []
+        for pt, t0 in _ends(line):
+            near = ok & (np.hypot(*(points_box[:, :2] - pt[:2]).T) <= p.end_radius)
+            t, q = t0, pt
+            if near.sum() >= 30:
+                n = normals_box[near]
+                evals, evecs = np.linalg.eigh(n.T @ n / len(n))
+                ax = evecs[:, 0]
+                if np.linalg.norm(ax[:2]) >= 0.7 and evals[1] >= p.short_min_spread:
+                    ax2 = ax[:2] / np.linalg.norm(ax[:2])
+                    ax2 = ax2 if ax2 @ t0 >= 0 else -ax2
+                    if ax2 @ t0 >= np.cos(np.deg2rad(45.0)):
+                        t = ax2
+                ext = float(np.max((points_box[near, :2] - pt[:2]) @ t))
+                q = np.array([*(pt[:2] + max(ext, 0.0) * t), pt[2]])
+            out.append((q, t))
+        return out
+    if ok.sum() < 30 or len(points_box) < 30:
+        return _ends(line)
+    n = normals_box[ok]
+    evals, evecs = np.linalg.eigh(n.T @ n / len(n))
+    axis = evecs[:, 0]
+    t = axis[:2] / max(float(np.linalg.norm(axis[:2])), 1e-9)
+    if np.linalg.norm(axis[:2]) < 0.7 or evals[1] < p.short_min_spread:
+        return _ends(line)
+    xy = points_box[:, :2]
+    c = xy.mean(axis=0)
+    s = (xy - c) @ t
+    z = points_box[:, 2]
+    z95 = np.partition(z, int(0.95 * (len(z) - 1)))[int(0.95 * (len(z) - 1))]
+    za = float(z95) - PIPE.outer_radius
+    lo, hi = np.percentile(s, [2.0, 98.0])
+    return [
+        (np.array([*(c + lo * t), za]), -t),
+        (np.array([*(c + hi * t), za]), t),
+    ]
+
+
 def join_cost(
     a: F64, ta: F64, b: F64, tb: F64, hm: HeightMap, p: SegmentationParams
 ) -> float | None:
@@ -826,19 +919,34 @@ def join_cost(
 
 
 def merge_occluded(
-    lines: list[CentreLine | None], hm: HeightMap, p: SegmentationParams
+    lines: list[CentreLine | None],
+    hm: HeightMap,
+    p: SegmentationParams,
+    ends_of: list[list[tuple[F64, F64]]] | None = None,
 ) -> list[list[int]]:
     """Groups of segment indices that are one hose cut by something lying across it.
 
     Every pair of ends of different pieces gets a :func:`join_cost`; joins with a cost up to
     ``merge_max_cost`` are taken cheapest first, each end used once, no cycles, the joined
-    length (visible pieces and gaps) at most ``merge_max_length`` hoses.
+    length (visible pieces and gaps) at most ``merge_max_length`` hoses. ``ends_of``: per
+    piece its (end point (3,), outward tangent (2,)) pairs (:func:`piece_ends`); default the
+    ends of ``lines``.
     """
-    ends = [(k, e, pt, t) for k, line in enumerate(lines) for e, (pt, t) in enumerate(_ends(line))]
+    if ends_of is None:
+        ends_of = [_ends(line) for line in lines]
+    ends = [(k, e, pt, t) for k, ee in enumerate(ends_of) for e, (pt, t) in enumerate(ee)]
     pairs = []
     if ends:
         xy = np.array([pt[:2] for _, _, pt, _ in ends])
-        near = np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1)) <= p.merge_gap
+        tan = np.array([t for _, _, _, t in ends])
+        d = xy[None, :, :] - xy[:, None, :]  # (m, n): from end m to end n
+        gap = np.hypot(d[..., 0], d[..., 1])
+        u = d / np.maximum(gap, 1e-9)[..., None]
+        cos_max = np.cos(np.deg2rad(p.merge_angle_deg))
+        facing = (np.einsum("mk,mnk->mn", tan, u) >= cos_max) & (
+            np.einsum("nk,mnk->mn", tan, -u) >= cos_max
+        )  # join_cost's angle gate, for all pairs at once
+        near = (gap <= p.merge_gap) & (facing | (gap <= 1e-6))
         for m, n in zip(*np.nonzero(np.triu(near, 1)), strict=True):
             (i, ei, a, ta), (j, ej, b, tb) = ends[m], ends[n]
             if i == j:
@@ -868,6 +976,42 @@ def merge_occluded(
     for k in range(len(lines)):
         groups.setdefault(root(k), []).append(k)
     return list(groups.values())
+
+
+def _split_wide(
+    P: F32,
+    N: F32,
+    seeds: I32,
+    core_px: list[NDArray[np.int64]],
+    wide: list[int],
+    n: int,
+    p: SegmentationParams,
+) -> int:
+    """Cluster again, with the stricter ``split_link`` and ``split_concave_tol``, the clusters
+    ``wide`` (ids into ``seeds`` (h, w), pixels ``core_px``) that are wider than a hose: two
+    hoses touching at the same height without a crease deep enough between them. A cluster
+    that falls into several parts of at least ``min_points`` is replaced by them (the first
+    keeps its id, the others get ids from ``n`` on; its other pixels leave ``seeds``).
+    Returns the new cluster count."""
+    h, w = seeds.shape
+    flat = seeds.reshape(-1)
+    for k in wide:
+        sub = np.zeros(h * w, np.bool_)
+        sub[core_px[k]] = True
+        lab = np.empty((h, w), np.int32)
+        m = _cluster_kernel(
+            P, sub.reshape(h, w), N, p.pipe_window_px, p.split_link, p.split_concave_tol, lab
+        )
+        lf = lab.reshape(-1)[core_px[k]]
+        counts = np.bincount(lf[lf >= 0], minlength=m)
+        parts = np.flatnonzero(counts >= p.min_points)
+        if len(parts) < 2:
+            continue
+        flat[core_px[k]] = -1
+        for j, c in enumerate(parts):
+            flat[core_px[k][lf == c]] = k if j == 0 else n
+            n += j > 0
+    return n
 
 
 def segment_content(
@@ -940,13 +1084,10 @@ def segment_content(
     lut = np.full(n + 1, -1, np.int32)  # cluster id → kept index; index −1 (no cluster) → −1
     lut[kept] = np.arange(len(kept), dtype=np.int32)
     seeds = lut[labels]
-    grown = _grow_kernel(P, content, valid, seeds, p.grow_link, p.grow_px, p.fill_px)
-    cc = ContainerContent(P, solid, valid, seeds)
+    n_kept = len(kept)
     R_wb, t_wb = T_world_box[:3, :3], T_world_box[:3, 3]
-    core_px = _pixels_by_label(seeds.ravel(), len(kept))
-    mask_px = _pixels_by_label(grown.ravel(), len(kept))
+    core_px = _pixels_by_label(seeds.ravel(), n_kept)
     pts_all = P.reshape(-1, 3)
-    free = ~valid | (content & (grown < 0))
 
     def fit(members: list[int]) -> PartSegment:
         idx = np.concatenate([core_px[k] for k in members])
@@ -964,7 +1105,7 @@ def segment_content(
                 Cylinder(e[0] @ R_wb.T + t_wb, e[1] @ R_wb.T + t_wb, PIPE.outer_radius)
                 for e in fit_cylinders(line, p.cylinder_tol)
             )
-        why = _classify(expected, ext, top_z, line, container, p.pipe_min_width)
+        why = _classify(expected, ext, top_z, line, container, p.pipe_min_width, p.pipe_min_length)
         return PartSegment(
             expected if not why else PartKind.UNKNOWN,
             pts_box @ R_wb.T + t_wb,
@@ -979,11 +1120,34 @@ def segment_content(
             why,
         )
 
-    segs = [fit([k]) for k in range(len(kept))]
-    merged = [[k] for k in range(len(kept))]
+    segs = [fit([k]) for k in range(n_kept)]
+    if expected is PartKind.PIPE:
+        wide = [
+            k
+            for k, sg in enumerate(segs)
+            if sg.centre_line is not None
+            and sg.centre_line.width.size
+            and np.median(sg.centre_line.width) > p.split_width * PIPE.outer_diameter
+        ]
+        n_split = _split_wide(P, N, seeds, core_px, wide, n_kept, p)
+        if n_split != n_kept:
+            n_kept = n_split
+            core_px = _pixels_by_label(seeds.ravel(), n_kept)
+            segs = [fit([k]) for k in range(n_kept)]
+    grown = _grow_kernel(P, content, valid, seeds, p.grow_link, p.grow_px, p.fill_px)
+    cc = ContainerContent(P, solid, valid, seeds)
+    mask_px = _pixels_by_label(grown.ravel(), n_kept)
+    free = ~valid | (content & (grown < 0))
+    merged = [[k] for k in range(n_kept)]
     if expected is PartKind.PIPE and len(segs) > 1:
         hm = height_map(P, content, container, p.occluder_cell)
-        merged = merge_occluded([s.centre_line for s in segs], hm, p)
+        Nf = N.reshape(-1, 3)
+        ends_of = []
+        for px, sg in zip(core_px, segs, strict=True):
+            step = max(1, len(px) // p.max_fit_points)  # the points of sg are those of px
+            nk = Nf[px[::step]].astype(np.float64)
+            ends_of.append(piece_ends(sg.centre_line, sg.points_box[::step], nk, p))
+        merged = merge_occluded([s.centre_line for s in segs], hm, p, ends_of)
         segs = [segs[m[0]] if len(m) == 1 else fit(m) for m in merged]
     segs = [
         replace(sg, mask=_mask(np.concatenate([mask_px[k] for k in m]), free, p.fill_px))
@@ -1037,5 +1201,6 @@ __all__ = [
     "height_map",
     "join_cost",
     "merge_occluded",
+    "piece_ends",
     "segment_content",
 ]
