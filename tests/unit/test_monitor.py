@@ -180,3 +180,25 @@ def test_switch_under_a_speed_scale_is_continuous_and_keeps_the_scale(setup):
             # at most the allowed fraction of the joint speed limits (+ the timing's tolerance)
             assert np.all(np.abs(traj.velocities) <= 0.6 * model.v_max * 1.02 + 1e-9)
     assert n_replan >= 1
+
+
+def test_the_held_part_is_checked_and_kept_by_the_monitor(setup):
+    """Regression: the mission's held motions were monitored (and replanned) without the
+    part — an obstacle only the part would hit went unseen, and replans lost its constraint."""
+    from kittingbot.planning import EndEffectorConstraint, HeldPart, Payload
+
+    model, nominal = setup
+    q_mid = sample_many(nominal, np.array([nominal.duration / 2]))[0][0]
+    beyond = (fk_tip(model, q_mid) @ np.array([0.0, 0.0, 0.15, 1.0]))[:3]  # 15 cm past the tip
+    field = _field()
+    field.add_points(beyond[None] + np.random.default_rng(1).normal(0.0, 0.01, (50, 3)))
+    upright = EndEffectorConstraint(np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, -1.0]), 3.2)
+    held = HeldPart(np.array([[0.0, 0.0, 0.15, 0.05]]), Payload.point(0.5), upright)
+    rng = np.random.default_rng(0)
+    free = ExecutionMonitor(model, nominal, 0.0, rng, T_world_root=np.eye(4), field=field)
+    carrying = ExecutionMonitor(
+        model, nominal, 0.0, rng, T_world_root=np.eye(4), field=field, held=held
+    )
+    assert free.check_future(0.0).ok
+    assert not carrying.check_future(0.0).ok
+    assert carrying._problem.constraint is upright

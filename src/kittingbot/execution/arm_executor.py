@@ -28,6 +28,7 @@ from kittingbot.perception.depth_filters import drop_flying_pixels
 from kittingbot.planning.collision import remove_robot_points
 from kittingbot.planning.distance_field import DistanceField
 from kittingbot.planning.monitor import Action, ExecutionMonitor, MonitorConfig, command, tail
+from kittingbot.planning.records import HeldPart
 from kittingbot.planning.robot_model import RobotModel
 from kittingbot.planning.safety import (
     PersonTracker,
@@ -173,6 +174,7 @@ def execute_arm_motion(
     on_cycle: Callable[[float], None] | None = None,
     tracker: PersonTracker | None = None,
     laser_map: LikelihoodField | None = None,
+    held: HeldPart | None = None,
 ) -> ExecutionResult:
     """Execute ``trajectory`` (starting at the arm's current configuration) with monitoring.
 
@@ -186,7 +188,9 @@ def execute_arm_motion(
     record ground truth there). ``laser_map`` (optional) the static map at laser height in the
     world frame (walls, table legs: the navigation's localization map): laser points it does
     not explain are people even standing still; without it only moving or tall clusters are.
-    A motion not finished after ``max_duration_s`` s of robot time fails.
+    ``held`` (optional) the part in the gripper: the camera points on it are the robot's, and
+    the monitor checks and replans with it (spheres, constraint, payload). A motion not
+    finished after ``max_duration_s`` s of robot time fails.
     """
     cfg = config if config is not None else MonitorConfig()
     live = DistanceField(
@@ -197,6 +201,7 @@ def execute_arm_motion(
     if tracker is None:
         tracker = PersonTracker(model, ssm)
     obstacle_params = replace(tracker.params, min_points=OBSTACLE_MIN_POINTS)
+    held_spheres = None if held is None else held.spheres_tip
 
     def sense(t: float) -> tuple[SeparationReport, float]:
         """Perceive at sim time ``t``: track people, rebuild the live field; the report and
@@ -205,7 +210,8 @@ def execute_arm_motion(
         w0 = time.process_time()
         q = robot.arm_state().position
         cam = unexplained(
-            remove_robot_points(model, q, T_world_base, cam, ROBOT_PADDING_M), scene_field
+            remove_robot_points(model, q, T_world_base, cam, ROBOT_PADDING_M, held_spheres),
+            scene_field,
         )
         las = unexplained(laser_points(robot, T_world_base), scene_field)
         near = las[np.linalg.norm(las[:, :2] - T_world_base[:2, 3], axis=1) < SSM_RANGE_M]
@@ -231,7 +237,7 @@ def execute_arm_motion(
     t_start = robot.now()
     mon = ExecutionMonitor(
         model, trajectory, t_start, rng, T_world_root=T_world_base, field=live, config=cfg,
-        start_scale=rep.scale,
+        start_scale=rep.scale, held=held,
     )  # fmt: skip
     robot.follow_arm_trajectory(command(trajectory, mon.progress, t_start))
     events: list[ExecutionEvent] = []

@@ -75,6 +75,7 @@ from kittingbot.perception.variants.infer import UNKNOWN, VariantRecognizer, shi
 from kittingbot.planning import (
     DistanceField,
     EndEffectorConstraint,
+    HeldPart,
     JointGoal,
     Payload,
     PoseGoal,
@@ -302,26 +303,22 @@ class KittingSkills:
 
     def _move_arm(self, goal: JointGoal | PoseGoal, held: bool = False) -> str:
         """Plan (SMTO) and execute (monitored) an arm motion; "" or why it failed. Holding a
-        part, the tool stays within ``upright_max_angle`` of straight down; a motion that
-        starts tilted further (a replan around an obstacle does not keep the constraint) first
-        turns the tool upright where it is."""
+        part, the tool stays within ``upright_max_angle`` of straight down (in the plan and in
+        every replan of the executor); a motion that starts tilted further first turns the
+        tool upright where it is."""
         T_wb = self.T_world_base()
-        kw: dict[str, object] = {}
         if held and self._tilt() > self.p.upright_max_angle:
             why = self._move_arm(PoseGoal(self._upright_here()))
             if why:
                 return f"turning the part upright: {why}"
-        if held:
-            kw = {
-                "constraint": _down_axis_constraint(self.p.upright_max_angle),
-                "payload": Payload.point(self.p.payload_kg),
-                "attached_spheres_tip": np.array([self.p.held_sphere_tip]),
-            }
+        part = self._held_part() if held else None
         q0 = self._q()
         t0 = time.process_time()
         pb = build_problem(
             self.model, q0, goal, self.rng, T_world_root=T_wb, field=self._scene(),
-            **kw,  # type: ignore[arg-type]
+            constraint=None if part is None else part.constraint,
+            payload=None if part is None else part.payload,
+            attached_spheres_tip=None if part is None else part.spheres_tip,
         )  # fmt: skip
         res = solve(pb, self.rng) if pb.goal_status.value == "success" else None
         self.robot.wait(time.process_time() - t0)
@@ -332,11 +329,20 @@ class KittingSkills:
         try:
             ex = execute_arm_motion(
                 self.robot, self.model, res.trajectory, self._scene(), T_wb, self.rng,
-                tracker=self.tracker, laser_map=self.laser_map,
+                tracker=self.tracker, laser_map=self.laser_map, held=part,
             )  # fmt: skip
         except SimulationError as e:  # the controller refused a command
             return f"execution: the arm refused the motion: {e}"
         return "" if ex.success else f"execution: {ex.reason}"
+
+    def _held_part(self) -> HeldPart:
+        """The part in the gripper as the planner models it (``held_sphere_tip``, ``payload_kg``,
+        kept upright within ``upright_max_angle``)."""
+        return HeldPart(
+            np.array([self.p.held_sphere_tip]),
+            Payload.point(self.p.payload_kg),
+            _down_axis_constraint(self.p.upright_max_angle),
+        )
 
     def _tilt(self) -> float:
         """Angle (rad) of the tool axis from straight down."""

@@ -36,7 +36,13 @@ from scipy.interpolate import CubicSpline
 
 from kittingbot.core.records import JointTrajectory
 from kittingbot.planning.distance_field import DistanceField
-from kittingbot.planning.records import CheckReport, JointGoal, PlanningProblem, SMTOConfig
+from kittingbot.planning.records import (
+    CheckReport,
+    HeldPart,
+    JointGoal,
+    PlanningProblem,
+    SMTOConfig,
+)
 from kittingbot.planning.robot_model import Primitives, RobotModel
 from kittingbot.planning.smto import build_problem, check_trajectory, solve
 from kittingbot.planning.trajectory import (
@@ -346,6 +352,7 @@ def replan(
     tau_limit: float = float("inf"),
     base: PlanningProblem | None = None,
     scale: float = 1.0,
+    held: HeldPart | None = None,
 ) -> ReplanResult:
     """Replan, at sim time ``t_detect``, the motion along ``nominal`` (followed through
     ``progress``) to ``q_goal`` (n,), warm-started from the rest of ``nominal``.
@@ -386,6 +393,9 @@ def replan(
             T_world_root=T_world_root,
             field=field,
             obstacles=obstacles,
+            constraint=None if held is None else held.constraint,
+            payload=None if held is None else held.payload,
+            attached_spheres_tip=None if held is None else held.spheres_tip,
             config=cfg,
         )
         problem = replace(problem, initial_guess=guess)
@@ -476,7 +486,9 @@ class ExecutionMonitor:
 
     ``field`` is the live distance field (updated in place by the caller before each
     :meth:`step`); ``obstacles`` known primitives in world; ``start_scale`` the speed scale
-    the motion starts with (separation monitoring; 0: it waits at the start until allowed).
+    the motion starts with (separation monitoring; 0: it waits at the start until allowed);
+    ``held`` a part in the gripper: its spheres are checked, its constraint and payload kept
+    by every replan.
     """
 
     def __init__(
@@ -491,6 +503,7 @@ class ExecutionMonitor:
         obstacles: Primitives | None = None,
         config: MonitorConfig | None = None,
         start_scale: float = 1.0,
+        held: HeldPart | None = None,
     ) -> None:
         self.model = model
         self.cfg = config if config is not None else MonitorConfig()
@@ -516,6 +529,9 @@ class ExecutionMonitor:
             T_world_root=self.T_world_root,
             field=field,
             obstacles=obstacles,
+            constraint=None if held is None else held.constraint,
+            payload=None if held is None else held.payload,
+            attached_spheres_tip=None if held is None else held.spheres_tip,
             config=self.cfg.replan,
         )
 

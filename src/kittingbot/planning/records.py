@@ -12,7 +12,7 @@ from kittingbot.core.records import CheckReport as CheckReport  # re-exported fo
 from kittingbot.core.records import JointTrajectory
 from kittingbot.core.records import TrajectoryChecker as TrajectoryChecker
 from kittingbot.planning.collision import CollisionScene
-from kittingbot.planning.dynamics import InertialParams
+from kittingbot.planning.dynamics import InertialParams, Payload
 from kittingbot.planning.robot_model import RobotModel
 
 F64 = NDArray[np.float64]
@@ -66,6 +66,17 @@ class EndEffectorConstraint:
     box_hi: F64 | None = None
     scale_angle: float = 0.2
     scale_distance: float = 0.05
+
+
+@dataclass(frozen=True)
+class HeldPart:
+    """A part in the gripper, as planning and monitoring see it: ``spheres_tip`` (A, 4) its
+    collision spheres (x, y, z, r m in the tip frame), ``payload`` its mass, ``constraint`` the
+    tool-axis constraint it is carried with (None: free)."""
+
+    spheres_tip: F64
+    payload: Payload
+    constraint: EndEffectorConstraint | None = None
 
 
 @dataclass(frozen=True)
