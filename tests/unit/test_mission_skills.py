@@ -163,3 +163,48 @@ def test_a_part_counts_as_kitted_only_when_the_wrist_camera_sees_it_in_the_compa
     # regression (seed 0): opened only as far as the grasp, a support stayed wedged between
     # the fingers; the release opens the gripper fully
     assert robot.gripper_state().width == pytest.approx(GRIPPER.stroke)
+
+
+def test_a_failed_straight_retreat_after_the_release_is_planned_instead(monkeypatch) -> None:
+    """Regression (seed 0): the straight retreat left the joint ranges; the retry placed the
+    released part again and its planner saw the (absent) part in collision with the kit."""
+    from types import SimpleNamespace
+
+    import kittingbot.mission.skills as skills_module
+    from kittingbot.core.rng import make_rng
+    from kittingbot.core.transforms import transform_points
+    from kittingbot.execution.fake_robot import FakeRobot
+    from kittingbot.mission.fsm import MissionState, State
+    from kittingbot.mission.plan import PickTask
+    from kittingbot.mission.skills import KittingSkills
+
+    robot = FakeRobot(q_arm=np.radians([0.0, 30.0, 0.0, -90.0, 0.0, 60.0, 0.0]), held_width=0.03)
+    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0))
+    skills.mem.task = 0
+    skills.mem.T_world_box = np.eye(4)
+    skills.mem.grasp = SimpleNamespace(T_world_grasp=np.eye(4), opening=0.05)  # type: ignore[assignment]
+    moves: list[bool] = []
+
+    def move_arm(goal, held=False):
+        moves.append(held)
+        return ""
+
+    straight: list[np.ndarray] = []
+
+    def move_linear(T, steps=12):  # lowering works, the straight retreat does not
+        straight.append(T)
+        return "" if len(straight) == 1 else "the arm refused: leaves the joint ranges"
+
+    skills._move_arm = move_arm  # type: ignore[method-assign]
+    skills._move_linear = move_linear  # type: ignore[method-assign]
+    robot.command_gripper(0.0)
+    robot.wait(0.1)
+    T_world_slot = skills.T_world_base() @ skills.T_base_slots[1]
+    u, v = np.meshgrid(np.linspace(-0.1, 0.1, 40), np.linspace(-0.07, 0.07, 30))
+    cloud = np.c_[u.ravel(), v.ravel(), np.where(np.abs(u.ravel()) < 0.04, 0.05, 0.0)]
+    monkeypatch.setattr(
+        skills_module, "depth_points", lambda robot, camera: transform_points(T_world_slot, cloud)
+    )
+    res = skills.place(robot, PickTask("es1", "es1_box", 2), MissionState(State.PLACE))
+    assert res.outcome.value == "ok"
+    assert moves == [True, False]  # carried with the part, retreated without it

@@ -614,6 +614,8 @@ class KittingSkills:
         T_up = T_down.copy()
         T_up[2, 3] += self.p.retreat
         why = self._move_linear(T_up)
+        if why:  # the part is out of the gripper: a planned move up, not a second place
+            why = self._move_arm(PoseGoal(T_up))
         if why:
             return StepResult(Outcome.FAILED, f"retreat: {why}")
         res = self._check_compartment(T_world_slot)
