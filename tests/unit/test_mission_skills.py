@@ -208,3 +208,6 @@ def test_a_failed_straight_retreat_after_the_release_is_planned_instead(monkeypa
     res = skills.place(robot, PickTask("es1", "es1_box", 2), MissionState(State.PLACE))
     assert res.outcome.value == "ok"
     assert moves == [True, False]  # carried with the part, retreated without it
+    # regression (seed 3): a pipe rests on the rims; from the usual retreat height it lay above
+    # the check's ceiling (under the fingers) and the compartment looked empty
+    assert straight[1][2, 3] >= T_world_slot[2, 3] + 0.135 + 0.08 + 0.03

@@ -68,7 +68,7 @@ from kittingbot.navigation.localization import build_likelihood_field
 from kittingbot.navigation.records import KMR_LIMITS
 from kittingbot.perception.containers import DetectorParams, detect_containers
 from kittingbot.perception.grasps import Grasp, plan_grasps
-from kittingbot.perception.kit_compartment import look_into_compartment
+from kittingbot.perception.kit_compartment import CompartmentParams, look_into_compartment
 from kittingbot.perception.observation import observation_pose
 from kittingbot.perception.segmentation import PartKind, segment_content
 from kittingbot.perception.variants.infer import UNKNOWN, VariantRecognizer, shipped_recognizer
@@ -153,6 +153,8 @@ LAYOUT_SPACING_M = 0.02
 """m: spacing of the points sampled on the known layout's surfaces."""
 FINGER_CLEARANCE_M = 0.03
 """m below the TCP: the wrist camera's points above are the gripper's own fingers."""
+LOOK_HEIGHT_M = KLT_FLOOR_BELOW_RIM + CompartmentParams().above_rim + FINGER_CLEARANCE_M + 0.01
+"""m above a compartment's floor: the TCP's lowest height for the look after the release."""
 
 
 def _grid(lo: F64, hi: F64, step: float) -> F64:
@@ -612,7 +614,9 @@ class KittingSkills:
         held = robot.gripper_state().width >= self.p.min_held_width  # else it slipped out
         self._gripper(self.p.release_width, self.p.open_s)
         T_up = T_down.copy()
-        T_up[2, 3] += self.p.retreat
+        # up by ``retreat``, and high enough that the fingers are above all the check counts
+        # (a pipe rests on the rims, above the floor the release height assumes)
+        T_up[2, 3] = max(T_down[2, 3] + self.p.retreat, T_world_slot[2, 3] + LOOK_HEIGHT_M)
         why = self._move_linear(T_up)
         if why:  # the part is out of the gripper: a planned move up, not a second place
             why = self._move_arm(PoseGoal(T_up))
