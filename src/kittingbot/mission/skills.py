@@ -64,7 +64,6 @@ from kittingbot.navigation import (
     build_scenario_map,
     picking_pose,
 )
-from kittingbot.navigation.localization import build_likelihood_field
 from kittingbot.navigation.records import KMR_LIMITS
 from kittingbot.perception.containers import DetectorParams, detect_containers
 from kittingbot.perception.grasps import Grasp, plan_grasps
@@ -241,7 +240,7 @@ class KittingSkills:
             planning_grid=smap.planning_grid,
             params=NavigatorParams(local=LocalPlannerParams(latency=self.dt_nav + 0.1)),
         )
-        self.laser_map = build_likelihood_field(smap.grid)  # people standing still: not the map
+        self.laser_map = self.nav.localizer.field  # laser points it explains are not people
         self.field: DistanceField | None = None
         self.tracker = PersonTracker(self.model)  # one for every arm motion: no new warm-up
         self.mem = TaskMemory()
