@@ -29,10 +29,19 @@ from kittingbot.execution.arm_executor import depth_points
 
 pytestmark = pytest.mark.integration
 
+WARMUP_STREAM = (1 << 30) + 1
+"""Random stream of the throwaway warm-up episode (the suite's episodes use 0 … n − 1)."""
+
 
 @pytest.fixture(scope="module")
 def ctx():
-    return make_context(0)
+    """The suite's context after one throwaway episode: on a fresh clone (numba caches cold) the
+    first episode's compile time is charged to the robot clock as compute (the suite runs its
+    stopping-time measurement first). Regression: the box test failed twice in fresh-clone CI,
+    with a 0.47 s detection latency and with a 60 s wait."""
+    c = make_context(0)
+    run_episode(c, "box", episode_rng(0, WARMUP_STREAM), slot=2, u_range=(0.6, 0.75))
+    return c
 
 
 def test_box_on_the_path_is_detected_and_avoided(ctx):
