@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -425,3 +427,58 @@ def test_the_views_size_measurements_are_fused_by_their_median(lengths, outcome)
     _, res = _recognize(rec)
     assert res.outcome.value == outcome
     assert rec.views == len(lengths)
+
+
+def test_a_held_pipe_is_modelled_along_its_fitted_cylinders_and_carried_in_over_the_rims() -> None:
+    """Regression (seeds 0, 1): with one 5 cm sphere for a 0.38 m pipe, the PTSS points on the
+    pipe's ends were obstacles to the arm holding it (the move to the show pose was blocked)."""
+    from types import SimpleNamespace
+
+    from kittingbot.assets.robot import KLT_FLOOR_BELOW_RIM
+    from kittingbot.core.rng import make_rng
+    from kittingbot.core.transforms import T_from_Rt, rot_x, transform_points
+    from kittingbot.execution.fake_robot import FakeRobot
+    from kittingbot.mission.fsm import MissionState, State
+    from kittingbot.mission.plan import PickTask
+    from kittingbot.mission.skills import KittingSkills
+    from kittingbot.perception.segmentation import Cylinder
+
+    robot = FakeRobot(q_arm=np.radians([0.0, 30.0, 0.0, -90.0, 0.0, 60.0, 0.0]), held_width=0.03)
+    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0))
+    T_grasp = T_from_Rt(rot_x(np.pi), np.array([1.0, 0.5, 0.8]))  # tool axis down
+    axis = np.array([[0.81, 0.46, 0.78], [0.95, 0.5, 0.78], [1.05, 0.5, 0.78], [1.19, 0.54, 0.78]])
+    pipe = SimpleNamespace(
+        cylinders=tuple(Cylinder(a, b, 0.0175) for a, b in itertools.pairwise(axis))
+    )
+    g = SimpleNamespace(
+        T_world_grasp=T_grasp, T_world_pregrasp=T_grasp, T_world_lift=T_grasp, opening=0.05
+    )
+    skills.mem.task = 0
+    skills.mem.T_world_box = np.eye(4)
+    skills.mem.grasps, skills.mem.hangs = (g,), (0.04,)  # type: ignore[assignment]
+    skills.mem.bodies = (skills._pipe_spheres(pipe),)  # type: ignore[arg-type]
+    moves: list[tuple[np.ndarray, bool]] = []
+
+    def move_arm(goal, held=False):
+        moves.append((goal.T_world_tip, held))
+        return ""
+
+    skills._move_arm = move_arm  # type: ignore[method-assign]
+    skills._move_linear = lambda T, steps=12: ""  # type: ignore[method-assign]
+    assert skills.pick(robot, None, MissionState(State.PICK)).outcome.value == "ok"
+    sph = skills._held_part().spheres_tip
+    np.testing.assert_allclose(sph[0], skills.p.held_sphere_tip)  # between the fingers
+    s = np.linspace(0.0, 1.0, 50)[:, None]
+    for a, b in itertools.pairwise(axis):  # the hose (axis ± radius) is inside
+        for off in ([0, 0, 0.0175], [0, 0, -0.0175], [0, 0.0175, 0]):
+            p = transform_points(np.linalg.inv(T_grasp), a + s * (b - a) + off)
+            d = np.linalg.norm(p[:, None] - sph[None, :, :3], axis=2) - sph[None, :, 3]
+            assert np.all(d.min(axis=1) <= 0.0)
+    # a pipe's held model reaches below the TCP: it is carried in above the kit box's rims
+    robot.command_gripper(0.0)
+    robot.wait(0.1)
+    skills.place(robot, PickTask("pipe", "pipe_box", 3), MissionState(State.PLACE))
+    T_above, held = moves[-1]
+    T_world_slot = skills.T_world_base() @ skills.T_base_slots[2]
+    lowest = T_above[2, 3] - np.max(sph[1:, 2] + sph[1:, 3])
+    assert held and lowest > T_world_slot[2, 3] + KLT_FLOOR_BELOW_RIM + skills.model.margin

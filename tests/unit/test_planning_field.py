@@ -182,3 +182,31 @@ def test_points_on_a_held_part_are_removed_with_the_robot():
     np.testing.assert_allclose(remove_robot_points(m, q, T, pts), pts)  # not the robot's own
     kept = remove_robot_points(m, q, T, pts, attached_spheres_tip=held)
     np.testing.assert_allclose(kept, beyond[None])
+
+
+def test_spheres_along_cylinders_hold_the_whole_cylinder_and_nothing_far_beyond():
+    from kittingbot.planning.collision import spheres_along
+
+    p0 = np.array([[0.0, 0.0, 0.0], [0.2, 0.0, 0.0]])
+    p1 = np.array([[0.2, 0.0, 0.0], [0.3, 0.1, 0.05]])
+    r = np.array([0.02, 0.025])
+    sph = spheres_along(p0, p1, r, spacing=0.03)
+    rng = np.random.default_rng(2)
+    for a, b, rc in zip(p0, p1, r, strict=True):  # points inside each cylinder
+        u = (b - a) / np.linalg.norm(b - a)
+        e1 = np.cross(u, [0.0, 0.0, 1.0] if abs(u[2]) < 0.9 else [1.0, 0.0, 0.0])
+        e1 /= np.linalg.norm(e1)
+        e2 = np.cross(u, e1)
+        t, ang = rng.uniform(0, 1, 2000), rng.uniform(0, 2 * np.pi, 2000)
+        rho = rc * np.sqrt(rng.uniform(0, 1, 2000))
+        x = (
+            a
+            + t[:, None] * (b - a)
+            + rho[:, None] * (np.cos(ang)[:, None] * e1 + np.sin(ang)[:, None] * e2)
+        )
+        d = np.linalg.norm(x[:, None] - sph[None, :, :3], axis=2) - sph[None, :, 3]
+        assert np.all(d.min(axis=1) <= 1e-12)
+    gaps = np.linalg.norm(np.diff(sph[:8, :3], axis=0), axis=1)
+    assert np.all(gaps <= 0.03 + 1e-12)
+    assert sph[:, 3].max() < 0.025 + 0.015 + 1e-12  # grown by at most half the spacing
+    assert spheres_along(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0), 0.03).shape == (0, 4)

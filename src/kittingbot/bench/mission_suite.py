@@ -27,19 +27,27 @@ from kittingbot.execution.interface import RobotInterface
 from kittingbot.mission.fsm import MissionState, State
 from kittingbot.mission.plan import PickTask
 from kittingbot.mission.runner import Skill, StepResult
+from kittingbot.sim.kit_check import kit_contents
 from kittingbot.twin_mission import MissionOutcome, TwinMission, Wrapper
 
 DEFAULT_N = 3
 
 
-def _recording(failures: list[str]) -> Wrapper:
-    """A skill wrapper that appends every failed step ("<robot time> s <state>: <reason>")."""
+def _recording(failures: list[str], placed: list[str], tm: TwinMission) -> Wrapper:
+    """A skill wrapper that appends every failed step ("<robot time> s <state>: <reason>") to
+    ``failures`` and, after each place the robot takes for done, what the twin has in that
+    compartment then ("<robot time> s compartment <k>: <kinds>") to ``placed`` (a wrong claim
+    is then either a check fooled at the release or a part lost afterwards)."""
 
     def wrap(state: State, skill: Skill) -> Skill:
         def run_skill(robot: RobotInterface, task: PickTask | None, ms: MissionState) -> StepResult:
             res = skill(robot, task, ms)
             if res.outcome.value != "ok":
                 failures.append(f"{robot.now():.0f} s {state.value}: {res.reason}")
+            elif state is State.PLACE and task is not None:
+                kinds = ", ".join(kit_contents(tm.sim, tm.world).get(task.kit_slot, ()))
+                at = f"{robot.now():.0f} s compartment {task.kit_slot}"
+                placed.append(f"{at}: {kinds or 'empty'}")
             return res
 
         return run_skill
@@ -49,12 +57,13 @@ def _recording(failures: list[str]) -> Wrapper:
 
 @dataclass(frozen=True)
 class MissionRun:
-    """One benchmarked mission: its outcome judged against the twin, the failed steps and the
-    wall time (s) of set-up and mission."""
+    """One benchmarked mission: its outcome judged against the twin, the failed steps, the twin's
+    compartment after each place taken for done and the wall time (s) of set-up and mission."""
 
     seed: int
     outcome: MissionOutcome
     failures: tuple[str, ...]
+    placed: tuple[str, ...]
     wall_s: float
 
     def detail(self) -> dict[str, object]:
@@ -69,6 +78,7 @@ class MissionRun:
             "robot_s": out.report.duration_s,
             "wall_s": self.wall_s,
             "failed_steps": list(self.failures),
+            "placed": list(self.placed),
         }
 
 
@@ -77,11 +87,12 @@ def run_one(seed: int) -> MissionRun:
     w0 = time.perf_counter()
     tm = TwinMission(load_scenario("showcase"), seed)
     failures: list[str] = []
+    placed: list[str] = []
     try:
-        out = tm.run(_recording(failures))
+        out = tm.run(_recording(failures, placed, tm))
     finally:
         tm.close()
-    return MissionRun(seed, out, tuple(failures), time.perf_counter() - w0)
+    return MissionRun(seed, out, tuple(failures), tuple(placed), time.perf_counter() - w0)
 
 
 def run_many(seeds: Sequence[int], jobs: int = 1) -> Iterator[MissionRun]:
@@ -114,6 +125,8 @@ def run(
         )
         for line in r.failures:
             console.print(f"    {line}")
+        if not out.claims_confirmed:
+            console.print(f"    placed: {'; '.join(r.placed)}")
         if partial_json is not None and len(runs) < n:
             _result(runs, seed, jobs).write(partial_json)
     return _result(runs, seed, jobs)

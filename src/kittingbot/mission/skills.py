@@ -47,7 +47,7 @@ from kittingbot.assets.robot import (
 from kittingbot.config.schema import Scenario
 from kittingbot.core.errors import SimulationError
 from kittingbot.core.records import RGBDFrame
-from kittingbot.core.transforms import invert, se2_to_T
+from kittingbot.core.transforms import invert, se2_to_T, transform_points
 from kittingbot.execution.arm_executor import (
     ROBOT_PADDING_M,
     depth_points,
@@ -74,7 +74,7 @@ from kittingbot.perception.containers import detect_containers
 from kittingbot.perception.grasps import Grasp, plan_grasps
 from kittingbot.perception.kit_compartment import CompartmentParams, look_into_compartment
 from kittingbot.perception.observation import observation_pose
-from kittingbot.perception.segmentation import PartKind, segment_content
+from kittingbot.perception.segmentation import PartKind, PartSegment, segment_content
 from kittingbot.perception.variants.crop import Crop, tcp_pixel, window_depth
 from kittingbot.perception.variants.infer import (
     UNKNOWN,
@@ -93,6 +93,7 @@ from kittingbot.planning import (
     fk_tip,
     remove_robot_points,
     solve,
+    spheres_along,
     time_parametrize,
     warm_up,
 )
@@ -116,7 +117,9 @@ class SkillParams:
     joint limits for the straight approach, lift and place moves. ``place_clearance``: the held
     part's lowest point above the kit floor at release. ``retreat``: straight up after release.
     ``payload_kg``, ``held_sphere_tip`` (1, 4) and ``upright_max_angle`` model the held part for
-    planning. ``field_*``: the arm planner's distance field around the base.
+    planning; a pipe adds spheres along the cylinders fitted to it before the grasp, at most
+    ``held_spacing`` apart, grown by ``held_pad`` (its ends sag once lifted).
+    ``field_*``: the arm planner's distance field around the base.
     ``release_width``: opening (m) at the kit — wide: a part opened on only as far as its grasp
     stayed wedged between the fingers. ``skip_radius``: grasps this close to a part that was
     put back are not tried again.
@@ -142,6 +145,8 @@ class SkillParams:
     release_width: float = GRIPPER.stroke
     payload_kg: float = 0.6
     held_sphere_tip: tuple[float, float, float, float] = (0.0, 0.0, 0.03, 0.05)
+    held_spacing: float = 0.03
+    held_pad: float = 0.015
     upright_max_angle: float = float(np.radians(30.0))
     field_resolution: float = 0.04
     field_half_extent: float = 3.0
@@ -161,8 +166,10 @@ class TaskMemory:
     T_world_box: F64 | None = None
     grasps: tuple[Grasp, ...] = ()
     hangs: tuple[float, ...] = ()
+    bodies: tuple[F64, ...] = ()
     grasp: Grasp | None = None
     hang: float = 0.05
+    held_spheres_tip: F64 = field(default_factory=lambda: np.zeros((0, 4)))
     rejected: list[F64] = field(default_factory=list)
 
 
@@ -386,12 +393,24 @@ class KittingSkills:
         return "" if ex.success else f"execution: {ex.reason}"
 
     def _held_part(self) -> HeldPart:
-        """The part in the gripper as the planner models it (``held_sphere_tip``, ``payload_kg``,
-        kept upright within ``upright_max_angle``)."""
+        """The part in the gripper as the planner models it (``held_sphere_tip``, a pipe's
+        spheres along its fitted axis, ``payload_kg``, kept upright within
+        ``upright_max_angle``)."""
         return HeldPart(
-            np.array([self.p.held_sphere_tip]),
+            np.vstack([self.p.held_sphere_tip, self.mem.held_spheres_tip]),
             Payload.point(self.p.payload_kg),
             _down_axis_constraint(self.p.upright_max_angle),
+        )
+
+    def _pipe_spheres(self, part: PartSegment) -> F64:
+        """Spheres (A, 4: x, y, z, r m, world) along a pipe's fitted cylinders, each grown by
+        ``held_pad`` (none for other parts: the one sphere between the fingers holds them)."""
+        cyl = part.cylinders
+        return spheres_along(
+            np.array([c.p0_world for c in cyl]).reshape(-1, 3),
+            np.array([c.p1_world for c in cyl]).reshape(-1, 3),
+            np.array([c.radius + self.p.held_pad for c in cyl]),
+            self.p.held_spacing,
         )
 
     def _tilt(self) -> float:
@@ -554,10 +573,12 @@ class KittingSkills:
             why = res.detail or "every graspable part was rejected before"
             return StepResult(Outcome.NOTHING_LEFT, f"{task.container}: {why}")
         mem.grasps = grasps
+        parts = [seg.segments[g.segment] for g in grasps]
         mem.hangs = tuple(
-            float(g.T_world_grasp[2, 3] - seg.segments[g.segment].points_world[:, 2].min())
-            for g in grasps
+            float(g.T_world_grasp[2, 3] - s.points_world[:, 2].min())
+            for g, s in zip(grasps, parts, strict=True)
         )
+        mem.bodies = tuple(self._pipe_spheres(s) for s in parts)
         self._sense_field((PTSS_CAMERA.name, WRIST_CAMERA.name))
         return StepResult(Outcome.OK)
 
@@ -569,6 +590,9 @@ class KittingSkills:
         k = min(ms.used("grasp"), len(mem.grasps) - 1)
         g = mem.grasp = mem.grasps[k]
         mem.hang = mem.hangs[k]
+        mem.held_spheres_tip = np.column_stack(
+            [transform_points(invert(g.T_world_grasp), mem.bodies[k][:, :3]), mem.bodies[k][:, 3]]
+        )
         self._gripper(g.opening, self.p.open_s)
         why = self._move_arm(PoseGoal(g.T_world_pregrasp))
         if why:
@@ -706,11 +730,16 @@ class KittingSkills:
         T_world_slot = T_wb @ self.T_base_slots[task.kit_slot - 1]
         assert mem.grasp is not None
         z_release = T_world_slot[2, 3] + mem.hang + self.p.place_clearance
+        # a pipe, longer than the compartment, is carried in over the rims
+        sph = mem.held_spheres_tip
+        over_rims = T_world_slot[2, 3] + KLT_FLOOR_BELOW_RIM + self.model.margin + 0.01
+        z_above = max(
+            z_release + self.p.retreat,
+            over_rims + float(np.max(sph[:, 2] + sph[:, 3], initial=-np.inf)),
+        )
         why = ""
         for turn in (0.0, np.pi):  # the part's two orientations that fit the compartment
-            T_goal = self._place_pose(
-                mem.grasp.T_world_grasp, T_world_slot, turn, z_release + self.p.retreat
-            )
+            T_goal = self._place_pose(mem.grasp.T_world_grasp, T_world_slot, turn, z_above)
             why = self._move_arm(PoseGoal(T_goal), held=True)
             if why:
                 why = f"to the kit: {why}"

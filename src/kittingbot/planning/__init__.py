@@ -9,7 +9,12 @@ Typical use::
     result = solve(problem, rng)          # PlanResult: status, reason, trajectory, costs, timing
 """
 
-from kittingbot.planning.collision import CollisionScene, build_scene, remove_robot_points
+from kittingbot.planning.collision import (
+    CollisionScene,
+    build_scene,
+    remove_robot_points,
+    spheres_along,
+)
 from kittingbot.planning.distance_field import DistanceField
 from kittingbot.planning.dynamics import Payload, inverse_dynamics
 from kittingbot.planning.kinematics import IKResult, fk_tip, jacobian, solve_ik, sphere_centers
@@ -67,6 +72,7 @@ __all__ = [
     "solve",
     "solve_ik",
     "sphere_centers",
+    "spheres_along",
     "time_parametrize",
     "warm_up",
 ]
