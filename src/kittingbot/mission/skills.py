@@ -177,6 +177,8 @@ LAYOUT_SPACING_M = 0.02
 """m: spacing of the points sampled on the known layout's surfaces."""
 FINGER_CLEARANCE_M = 0.03
 """m below the TCP: the wrist camera's points above are the gripper's own fingers."""
+RIM_CLEARANCE_M = 0.01
+"""m: a held pipe's model (its inflated spheres) above the kit box's rims when carried in."""
 LOOK_HEIGHT_M = KLT_FLOOR_BELOW_RIM + CompartmentParams().above_rim + FINGER_CLEARANCE_M + 0.01
 """m above a compartment's floor: the TCP's lowest height for the look after the release."""
 
@@ -732,7 +734,7 @@ class KittingSkills:
         z_release = T_world_slot[2, 3] + mem.hang + self.p.place_clearance
         # a pipe, longer than the compartment, is carried in over the rims
         sph = mem.held_spheres_tip
-        over_rims = T_world_slot[2, 3] + KLT_FLOOR_BELOW_RIM + self.model.margin + 0.01
+        over_rims = T_world_slot[2, 3] + KLT_FLOOR_BELOW_RIM + self.model.margin + RIM_CLEARANCE_M
         z_above = max(
             z_release + self.p.retreat,
             over_rims + float(np.max(sph[:, 2] + sph[:, 3], initial=-np.inf)),
