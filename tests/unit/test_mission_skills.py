@@ -482,3 +482,45 @@ def test_a_held_pipe_is_modelled_along_its_fitted_cylinders_and_carried_in_over_
     T_world_slot = skills.T_world_base() @ skills.T_base_slots[2]
     lowest = T_above[2, 3] - np.max(sph[1:, 2] + sph[1:, 3])
     assert held and lowest > T_world_slot[2, 3] + KLT_FLOOR_BELOW_RIM + skills.model.margin
+
+
+def test_a_pre_grasp_in_collision_with_the_coarse_scene_is_tried_higher_on_its_line() -> None:
+    """Mission seeds 13, 14, 18: the pipe's pre-grasp (10 cm above the grasp) was in collision
+    with the arm planner's 4 cm field of the pile, and the next-ranked grasp was taken."""
+    from types import SimpleNamespace
+
+    from kittingbot.core.rng import make_rng
+    from kittingbot.core.transforms import T_from_Rt, rot_x
+    from kittingbot.execution.fake_robot import FakeRobot
+    from kittingbot.mission.fsm import MissionState, State
+    from kittingbot.mission.skills import KittingSkills
+
+    robot = FakeRobot(q_arm=np.radians([0.0, 30.0, 0.0, -90.0, 0.0, 60.0, 0.0]))
+    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0))
+    T_grasp = T_from_Rt(rot_x(np.pi), np.array([1.0, 0.5, 0.8]))  # tool axis down
+    T_pre = T_grasp.copy()
+    T_pre[2, 3] += 0.10
+    g = SimpleNamespace(
+        T_world_grasp=T_grasp, T_world_pregrasp=T_pre, T_world_lift=T_pre, opening=0.05
+    )
+    skills.mem.task = 0
+    skills.mem.grasps, skills.mem.hangs = (g,), (0.04,)  # type: ignore[assignment]
+    skills.mem.bodies = (np.zeros((0, 4)),)
+    goals: list[np.ndarray] = []
+    lines: list[np.ndarray] = []
+
+    def move_arm(goal, held=False):
+        goals.append(goal.T_world_tip)
+        return "goal: all 12 IK solutions are invalid: in collision" if len(goals) == 1 else ""
+
+    skills._move_arm = move_arm  # type: ignore[method-assign]
+    skills._move_linear = lambda T, steps=12: lines.append(T) or ""  # type: ignore[method-assign]
+    assert skills.pick(robot, None, MissionState(State.PICK)).outcome.value == "ok"
+    assert [G[2, 3] for G in goals] == pytest.approx([0.9, 0.95])  # then 5 cm higher, same line
+    np.testing.assert_allclose(goals[1][:2, 3], T_grasp[:2, 3])
+    np.testing.assert_allclose(lines[0], T_grasp)  # straight down to the grasp from there
+    # a plan that fails for another reason than its goal is not retried higher
+    goals.clear()
+    skills._move_arm = lambda goal, held=False: goals.append(goal) or "planning: no solution"  # type: ignore[method-assign]
+    res = skills.pick(robot, None, MissionState(State.PICK))
+    assert res.outcome.value == "failed" and len(goals) == 1

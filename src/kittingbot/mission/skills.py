@@ -120,6 +120,8 @@ class SkillParams:
     planning; a pipe adds spheres along the cylinders fitted to it before the grasp, at most
     ``held_spacing`` apart, grown by ``held_pad`` (its ends sag once lifted).
     ``field_*``: the arm planner's distance field around the base.
+    ``pregrasp_raises`` (m): a pre-grasp pose the arm's coarser scene model finds in collision
+    is tried this much higher on its approach line (the grasp planner checked the line).
     ``release_width``: opening (m) at the kit — wide: a part opened on only as far as its grasp
     stayed wedged between the fingers. ``skip_radius``: grasps this close to a part that was
     put back are not tried again.
@@ -146,6 +148,7 @@ class SkillParams:
     payload_kg: float = 0.6
     held_sphere_tip: tuple[float, float, float, float] = (0.0, 0.0, 0.03, 0.05)
     held_spacing: float = 0.03
+    pregrasp_raises: tuple[float, ...] = (0.0, 0.05)
     held_pad: float = 0.015
     upright_max_angle: float = float(np.radians(30.0))
     field_resolution: float = 0.04
@@ -596,7 +599,12 @@ class KittingSkills:
             [transform_points(invert(g.T_world_grasp), mem.bodies[k][:, :3]), mem.bodies[k][:, 3]]
         )
         self._gripper(g.opening, self.p.open_s)
-        why = self._move_arm(PoseGoal(g.T_world_pregrasp))
+        for raise_m in self.p.pregrasp_raises:  # higher on the same approach line
+            T_pre = g.T_world_pregrasp.copy()
+            T_pre[:3, 3] -= raise_m * g.T_world_grasp[:3, 2]
+            why = self._move_arm(PoseGoal(T_pre))
+            if not why.startswith("goal:"):
+                break
         if why:
             return StepResult(Outcome.FAILED, f"to the pre-grasp: {why}")
         why = self._move_linear(g.T_world_grasp)
