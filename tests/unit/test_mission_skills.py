@@ -170,6 +170,7 @@ def test_a_part_counts_as_kitted_only_when_the_wrist_camera_sees_it_in_the_compa
     skills.mem.task = 0
     skills.mem.T_world_box = np.eye(4)
     skills.mem.grasp = SimpleNamespace(T_world_grasp=np.eye(4), opening=0.05)  # type: ignore[assignment]
+    skills.mem.part = SimpleNamespace(axes_world=np.eye(3), centroid_world=np.zeros(3))  # type: ignore[assignment]
     skills._move_arm = lambda goal, held=False: ""  # type: ignore[method-assign]
     skills._move_linear = lambda T, steps=12: ""  # type: ignore[method-assign]
     robot.command_gripper(0.0)
@@ -208,6 +209,7 @@ def test_a_failed_straight_retreat_after_the_release_is_planned_instead(monkeypa
     skills.mem.task = 0
     skills.mem.T_world_box = np.eye(4)
     skills.mem.grasp = SimpleNamespace(T_world_grasp=np.eye(4), opening=0.05)  # type: ignore[assignment]
+    skills.mem.part = SimpleNamespace(axes_world=np.eye(3), centroid_world=np.zeros(3))  # type: ignore[assignment]
     moves: list[bool] = []
 
     def move_arm(goal, held=False):
@@ -448,15 +450,17 @@ def test_a_held_pipe_is_modelled_along_its_fitted_cylinders_and_carried_in_over_
     T_grasp = T_from_Rt(rot_x(np.pi), np.array([1.0, 0.5, 0.8]))  # tool axis down
     axis = np.array([[0.81, 0.46, 0.78], [0.95, 0.5, 0.78], [1.05, 0.5, 0.78], [1.19, 0.54, 0.78]])
     pipe = SimpleNamespace(
-        cylinders=tuple(Cylinder(a, b, 0.0175) for a, b in itertools.pairwise(axis))
+        cylinders=tuple(Cylinder(a, b, 0.0175) for a, b in itertools.pairwise(axis)),
+        points_world=axis + np.array([0.0, 0.0, 0.0175]),
+        axes_world=np.eye(3),
+        centroid_world=axis.mean(axis=0),
     )
     g = SimpleNamespace(
         T_world_grasp=T_grasp, T_world_pregrasp=T_grasp, T_world_lift=T_grasp, opening=0.05
     )
     skills.mem.task = 0
     skills.mem.T_world_box = np.eye(4)
-    skills.mem.grasps, skills.mem.hangs = (g,), (0.04,)  # type: ignore[assignment]
-    skills.mem.bodies = (skills._pipe_spheres(pipe),)  # type: ignore[arg-type]
+    skills.mem.grasps, skills.mem.parts = (g,), (pipe,)  # type: ignore[assignment]
     moves: list[tuple[np.ndarray, bool]] = []
 
     def move_arm(goal, held=False):
@@ -465,7 +469,9 @@ def test_a_held_pipe_is_modelled_along_its_fitted_cylinders_and_carried_in_over_
 
     skills._move_arm = move_arm  # type: ignore[method-assign]
     skills._move_linear = lambda T, steps=12: ""  # type: ignore[method-assign]
-    assert skills.pick(robot, None, MissionState(State.PICK)).outcome.value == "ok"
+    task = PickTask("pipe", "pipe_box", 3)
+    assert skills.pick(robot, task, MissionState(State.PICK)).outcome.value == "ok"
+    assert skills.mem.hang == pytest.approx(0.8 - 0.7975)  # to the lowest point seen
     sph = skills._held_part().spheres_tip
     np.testing.assert_allclose(sph[0], skills.p.held_sphere_tip)  # between the fingers
     s = np.linspace(0.0, 1.0, 50)[:, None]
@@ -477,7 +483,7 @@ def test_a_held_pipe_is_modelled_along_its_fitted_cylinders_and_carried_in_over_
     # a pipe's held model reaches below the TCP: it is carried in above the kit box's rims
     robot.command_gripper(0.0)
     robot.wait(0.1)
-    skills.place(robot, PickTask("pipe", "pipe_box", 3), MissionState(State.PLACE))
+    skills.place(robot, task, MissionState(State.PLACE))
     T_above, held = moves[-1]
     T_world_slot = skills.T_world_base() @ skills.T_base_slots[2]
     lowest = T_above[2, 3] - np.max(sph[1:, 2] + sph[1:, 3])
@@ -504,8 +510,8 @@ def test_a_pre_grasp_in_collision_with_the_coarse_scene_is_tried_higher_on_its_l
         T_world_grasp=T_grasp, T_world_pregrasp=T_pre, T_world_lift=T_pre, opening=0.05
     )
     skills.mem.task = 0
-    skills.mem.grasps, skills.mem.hangs = (g,), (0.04,)  # type: ignore[assignment]
-    skills.mem.bodies = (np.zeros((0, 4)),)
+    part = SimpleNamespace(points_world=np.array([[1.0, 0.5, 0.8]]), cylinders=())
+    skills.mem.grasps, skills.mem.parts = (g,), (part,)  # type: ignore[assignment]
     goals: list[np.ndarray] = []
     lines: list[np.ndarray] = []
 
@@ -524,3 +530,98 @@ def test_a_pre_grasp_in_collision_with_the_coarse_scene_is_tried_higher_on_its_l
     skills._move_arm = lambda goal, held=False: goals.append(goal) or "planning: no solution"  # type: ignore[method-assign]
     res = skills.pick(robot, None, MissionState(State.PICK))
     assert res.outcome.value == "failed" and len(goals) == 1
+
+
+def test_a_support_hangs_below_the_grasp_by_its_cad_height_not_by_what_the_slot_lets_show() -> None:
+    """Regression (seed 5, ES2): lowered by the visible 4 cm of a 10 cm plate standing in its
+    slot, the support was pushed into the compartment's floor and out of the fingers."""
+    from types import SimpleNamespace
+
+    from kittingbot.assets.parts import SUPPORTS
+    from kittingbot.mission.skills import KittingSkills
+
+    g = SimpleNamespace(T_world_grasp=np.eye(4))
+    g.T_world_grasp[2, 3] = 0.80
+    rng = np.random.default_rng(0)
+    top = np.c_[rng.uniform(-0.08, 0.08, (200, 2)), rng.uniform(0.772, 0.812, 200)]  # 4 cm seen
+    part = SimpleNamespace(points_world=top)
+    H = SUPPORTS["es2"].plate_height
+    hang = KittingSkills._hang(g, part, "es2")  # type: ignore[arg-type]
+    assert hang == pytest.approx(H - (top[:, 2].max() - 0.80))  # the plate's bottom, 8.8 cm
+    assert KittingSkills._hang(g, part, "pipe") == pytest.approx(0.80 - top[:, 2].min())  # type: ignore[arg-type]
+    tall = SimpleNamespace(points_world=np.r_[top, [[0.0, 0.0, 0.60]]])  # seen lower than CAD
+    assert KittingSkills._hang(g, tall, "es2") == pytest.approx(0.20)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("half_turns", [0, 1])
+def test_a_part_is_placed_long_side_along_the_compartment_centroid_over_its_centre(
+    half_turns,
+) -> None:
+    """Regression (seed 5, ES2): the support stood across the container (its slots run along
+    y); mapped as it was onto the kit box, its 165 mm went across the 162 mm compartment, it
+    hit the walls while lowered and was pushed out of the fingers."""
+    from types import SimpleNamespace
+
+    from kittingbot.core.rng import make_rng
+    from kittingbot.core.transforms import T_from_Rt, rot_x, rot_z
+    from kittingbot.execution.fake_robot import FakeRobot
+    from kittingbot.mission.skills import KittingSkills
+
+    robot = FakeRobot(q_arm=np.radians([0.0, 30.0, 0.0, -90.0, 0.0, 60.0, 0.0]))
+    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0))
+    skills.mem.T_world_box = T_from_Rt(rot_z(0.3), np.array([2.0, 1.0, 0.7]))
+    T_grasp = T_from_Rt(rot_z(0.3 + np.pi / 2) @ rot_x(np.pi), np.array([2.1, 1.0, 0.8]))
+    along_y = skills.mem.T_world_box[:3, :3] @ np.array([0.0, 1.0, 0.0])  # the slot's direction
+    centroid = T_grasp[:3, 3] + np.array([0.01, 0.03, -0.05])
+    skills.mem.grasp = SimpleNamespace(T_world_grasp=T_grasp)  # type: ignore[assignment]
+    skills.mem.part = SimpleNamespace(  # type: ignore[assignment]
+        axes_world=np.column_stack([along_y, np.cross([0, 0, 1.0], along_y), [0, 0, 1.0]]),
+        centroid_world=centroid,
+    )
+    T_world_slot = skills.T_world_base() @ skills.T_base_slots[1]
+    T = skills._place_pose(T_world_slot, half_turns, 1.0)
+    R_move = T[:3, :3] @ T_grasp[:3, :3].T  # how the part turns from the grasp to the place
+    axis_slot = T_world_slot[:3, :3].T @ (R_move @ along_y)
+    np.testing.assert_allclose(axis_slot, [1.0 - 2 * half_turns, 0.0, 0.0], atol=1e-9)
+    c = T[:3, 3] + R_move @ (centroid - T_grasp[:3, 3])
+    np.testing.assert_allclose(c[:2], T_world_slot[:2, 3], atol=1e-9)
+    assert T[2, 3] == 1.0
+    np.testing.assert_allclose(T[:3, 2], T_world_slot[:3, :3] @ [0, 0, -1.0], atol=1e-9)
+
+
+def test_a_lift_with_no_straight_line_ik_lets_go_and_backs_out_of_the_box() -> None:
+    """Regression (mission seeds 21, 22): the lift failed before it moved, the arm stayed down
+    in the box holding the part, and every later plan started in collision (task lost)."""
+    from types import SimpleNamespace
+
+    from kittingbot.core.rng import make_rng
+    from kittingbot.core.transforms import T_from_Rt, rot_x
+    from kittingbot.execution.fake_robot import FakeRobot
+    from kittingbot.mission.fsm import MissionState, State
+    from kittingbot.mission.skills import KittingSkills
+
+    robot = FakeRobot(q_arm=np.radians([0.0, 30.0, 0.0, -90.0, 0.0, 60.0, 0.0]))
+    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0))
+    T_grasp = T_from_Rt(rot_x(np.pi), np.array([1.0, 0.5, 0.8]))
+    T_pre, T_lift = T_grasp.copy(), T_grasp.copy()
+    T_pre[2, 3] += 0.10
+    T_lift[2, 3] += 0.20
+    g = SimpleNamespace(
+        T_world_grasp=T_grasp, T_world_pregrasp=T_pre, T_world_lift=T_lift, opening=0.05
+    )
+    part = SimpleNamespace(points_world=np.array([[1.0, 0.5, 0.8]]), cylinders=())
+    skills.mem.task = 0
+    skills.mem.grasps, skills.mem.parts = (g,), (part,)  # type: ignore[assignment]
+    skills._move_arm = lambda goal, held=False: ""  # type: ignore[method-assign]
+    lines: list[np.ndarray] = []
+
+    def move_linear(T, steps=12):
+        lines.append(T)
+        return "no straight-line IK (error 15.5 mm, 0.024 rad)" if T is T_lift else ""
+
+    skills._move_linear = move_linear  # type: ignore[method-assign]
+    res = skills.pick(robot, None, MissionState(State.PICK))
+    assert res.outcome.value == "failed"
+    assert res.reason == "lift: no straight-line IK (error 15.5 mm, 0.024 rad), backed out"
+    assert [T[2, 3] for T in lines] == pytest.approx([0.8, 1.0, 0.9])  # down, (lift), back up
+    assert robot.gripper_state().width == pytest.approx(0.05, abs=0.01)  # let go first

@@ -37,6 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from kittingbot.assets.containers import klt, slotted_insert
+from kittingbot.assets.parts import SUPPORTS
 from kittingbot.assets.robot import (
     GRIPPER,
     KLT_FLOOR_BELOW_RIM,
@@ -47,7 +48,7 @@ from kittingbot.assets.robot import (
 from kittingbot.config.schema import Scenario
 from kittingbot.core.errors import SimulationError
 from kittingbot.core.records import RGBDFrame
-from kittingbot.core.transforms import invert, se2_to_T, transform_points
+from kittingbot.core.transforms import invert, rot_z, se2_to_T, transform_points
 from kittingbot.execution.arm_executor import (
     ROBOT_PADDING_M,
     depth_points,
@@ -168,9 +169,9 @@ class TaskMemory:
     task: int = -1
     T_world_box: F64 | None = None
     grasps: tuple[Grasp, ...] = ()
-    hangs: tuple[float, ...] = ()
-    bodies: tuple[F64, ...] = ()
+    parts: tuple[PartSegment, ...] = ()
     grasp: Grasp | None = None
+    part: PartSegment | None = None
     hang: float = 0.05
     held_spheres_tip: F64 = field(default_factory=lambda: np.zeros((0, 4)))
     rejected: list[F64] = field(default_factory=list)
@@ -407,6 +408,18 @@ class KittingSkills:
             _down_axis_constraint(self.p.upright_max_angle),
         )
 
+    @staticmethod
+    def _hang(g: Grasp, part: PartSegment, kind: str) -> float:
+        """How far (m) the part reaches below the grasp: to its lowest point seen, or for a
+        support to its CAD plate's bottom below its top seen (a support stands in a slot that
+        hides its lower part; lowered by what shows, it was pushed into the compartment's
+        floor and out of the fingers)."""
+        z = part.points_world[:, 2]
+        seen = float(g.T_world_grasp[2, 3] - z.min())
+        if kind not in SUPPORTS:
+            return seen
+        return max(seen, SUPPORTS[kind].plate_height - float(z.max() - g.T_world_grasp[2, 3]))
+
     def _pipe_spheres(self, part: PartSegment) -> F64:
         """Spheres (A, 4: x, y, z, r m, world) along a pipe's fitted cylinders, each grown by
         ``held_pad`` (none for other parts: the one sphere between the fingers holds them)."""
@@ -578,25 +591,23 @@ class KittingSkills:
             why = res.detail or "every graspable part was rejected before"
             return StepResult(Outcome.NOTHING_LEFT, f"{task.container}: {why}")
         mem.grasps = grasps
-        parts = [seg.segments[g.segment] for g in grasps]
-        mem.hangs = tuple(
-            float(g.T_world_grasp[2, 3] - s.points_world[:, 2].min())
-            for g, s in zip(grasps, parts, strict=True)
-        )
-        mem.bodies = tuple(self._pipe_spheres(s) for s in parts)
+        mem.parts = tuple(seg.segments[g.segment] for g in grasps)
         self._sense_field((PTSS_CAMERA.name, WRIST_CAMERA.name))
         return StepResult(Outcome.OK)
 
     def pick(self, robot: RobotInterface, task: PickTask | None, ms: MissionState) -> StepResult:
-        """Pre-grasp (planned), straight down, close, straight up — with the next-ranked grasp."""
+        """Pre-grasp (planned), straight down, close, straight up — with the next-ranked grasp;
+        a lift with no straight-line IK lets go and backs out to the pre-grasp."""
         mem = self._memory(ms)
         if not mem.grasps:
             return StepResult(Outcome.FAILED, "no grasp to try")
         k = min(ms.used("grasp"), len(mem.grasps) - 1)
         g = mem.grasp = mem.grasps[k]
-        mem.hang = mem.hangs[k]
+        part = mem.part = mem.parts[k]
+        mem.hang = self._hang(g, part, task.part_kind if task is not None else "")
+        sph = self._pipe_spheres(part)
         mem.held_spheres_tip = np.column_stack(
-            [transform_points(invert(g.T_world_grasp), mem.bodies[k][:, :3]), mem.bodies[k][:, 3]]
+            [transform_points(invert(g.T_world_grasp), sph[:, :3]), sph[:, 3]]
         )
         self._gripper(g.opening, self.p.open_s)
         for raise_m in self.p.pregrasp_raises:  # higher on the same approach line
@@ -612,8 +623,11 @@ class KittingSkills:
             return StepResult(Outcome.FAILED, f"approach: {why}")
         self._gripper(0.0, self.p.close_s)
         why = self._move_linear(g.T_world_lift)
-        if why:
-            return StepResult(Outcome.FAILED, f"lift: {why}")
+        if why:  # let go and back out the way it came, or the arm stays down in the box
+            self._gripper(g.opening, self.p.open_s)
+            back = self._move_linear(T_pre)
+            back = f"; back to the pre-grasp: {back}" if back else ", backed out"
+            return StepResult(Outcome.FAILED, f"lift: {why}{back}")
         return StepResult(Outcome.OK)
 
     def verify_grasp(
@@ -748,8 +762,8 @@ class KittingSkills:
             over_rims + float(np.max(sph[:, 2] + sph[:, 3], initial=-np.inf)),
         )
         why = ""
-        for turn in (0.0, np.pi):  # the part's two orientations that fit the compartment
-            T_goal = self._place_pose(mem.grasp.T_world_grasp, T_world_slot, turn, z_above)
+        for half_turns in (0, 1):  # the part's two orientations that fit the compartment
+            T_goal = self._place_pose(T_world_slot, half_turns, z_above)
             why = self._move_arm(PoseGoal(T_goal), held=True)
             if why:
                 why = f"to the kit: {why}"
@@ -830,16 +844,22 @@ class KittingSkills:
         g = self.mem.grasp
         return g.opening if g is not None else 0.08
 
-    def _place_pose(self, T_tcp: F64, T_world_slot: F64, turn: float, z: float) -> F64:
-        """TCP pose over the compartment: the part keeps the orientation relative to the
-        container it had at the grasp ``T_tcp`` (4, 4), mapped onto the kit box (long sides
-        parallel), turned by ``turn`` rad about the vertical; the TCP over the compartment's
-        centre at height ``z``."""
-        assert self.mem.T_world_box is not None
-        T_box_tcp = invert(self.mem.T_world_box) @ T_tcp
+    def _place_pose(self, T_world_slot: F64, half_turns: int, z: float) -> F64:
+        """TCP pose over the compartment for the held part: its orientation relative to the
+        container at the grasp mapped onto the kit box, turned about the vertical so that the
+        part's long horizontal axis (its segment's first principal axis) lies along the
+        compartment's long side (x; a 165 mm support does not fit across the 162 mm), and by
+        ``half_turns`` × 180° (its two ways round); the part's centroid over the compartment's
+        centre, the TCP at height ``z``."""
+        mem = self.mem
+        assert mem.T_world_box is not None and mem.grasp is not None and mem.part is not None
+        T_tcp = mem.grasp.T_world_grasp
+        T_box_tcp = invert(mem.T_world_box) @ T_tcp
+        a = mem.T_world_box[:3, :3].T @ mem.part.axes_world[:, 0]  # in the container frame
+        turn = half_turns * np.pi - np.arctan2(a[1], a[0])
         T_slot_frame = T_world_slot.copy()
-        c, s = np.cos(turn), np.sin(turn)
-        T_slot_frame[:3, :3] = T_world_slot[:3, :3] @ np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
+        T_slot_frame[:3, :3] = T_world_slot[:3, :3] @ rot_z(turn)
         T = T_slot_frame @ T_box_tcp
-        T[:3, 3] = np.r_[T_world_slot[:2, 3], z]
+        to_centroid = T[:3, :3] @ (T_tcp[:3, :3].T @ (mem.part.centroid_world - T_tcp[:3, 3]))
+        T[:3, 3] = np.r_[T_world_slot[:2, 3] - to_centroid[:2], z]
         return T
