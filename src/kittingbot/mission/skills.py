@@ -149,8 +149,8 @@ class SkillParams:
     payload_kg: float = 0.6
     held_sphere_tip: tuple[float, float, float, float] = (0.0, 0.0, 0.03, 0.05)
     held_spacing: float = 0.03
-    pregrasp_raises: tuple[float, ...] = (0.0, 0.05)
     held_pad: float = 0.015
+    pregrasp_raises: tuple[float, ...] = (0.0, 0.05)
     upright_max_angle: float = float(np.radians(30.0))
     field_resolution: float = 0.04
     field_half_extent: float = 3.0
