@@ -170,7 +170,9 @@ def test_a_part_counts_as_kitted_only_when_the_wrist_camera_sees_it_in_the_compa
     skills.mem.task = 0
     skills.mem.T_world_box = np.eye(4)
     skills.mem.grasp = SimpleNamespace(T_world_grasp=np.eye(4), opening=0.05)  # type: ignore[assignment]
-    skills.mem.part = SimpleNamespace(axes_world=np.eye(3), centroid_world=np.zeros(3))  # type: ignore[assignment]
+    skills.mem.part = SimpleNamespace(  # type: ignore[assignment]
+        axes_world=np.eye(3), centroid_world=np.zeros(3), cylinders=()
+    )
     skills._move_arm = lambda goal, held=False: ""  # type: ignore[method-assign]
     skills._move_linear = lambda T, steps=12: ""  # type: ignore[method-assign]
     robot.command_gripper(0.0)
@@ -209,7 +211,9 @@ def test_a_failed_straight_retreat_after_the_release_is_planned_instead(monkeypa
     skills.mem.task = 0
     skills.mem.T_world_box = np.eye(4)
     skills.mem.grasp = SimpleNamespace(T_world_grasp=np.eye(4), opening=0.05)  # type: ignore[assignment]
-    skills.mem.part = SimpleNamespace(axes_world=np.eye(3), centroid_world=np.zeros(3))  # type: ignore[assignment]
+    skills.mem.part = SimpleNamespace(  # type: ignore[assignment]
+        axes_world=np.eye(3), centroid_world=np.zeros(3), cylinders=()
+    )
     moves: list[bool] = []
 
     def move_arm(goal, held=False):

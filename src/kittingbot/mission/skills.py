@@ -173,7 +173,6 @@ class TaskMemory:
     grasp: Grasp | None = None
     part: PartSegment | None = None
     hang: float = 0.05
-    held_spheres_tip: F64 = field(default_factory=lambda: np.zeros((0, 4)))
     rejected: list[F64] = field(default_factory=list)
 
 
@@ -403,7 +402,7 @@ class KittingSkills:
         spheres along its fitted axis, ``payload_kg``, kept upright within
         ``upright_max_angle``)."""
         return HeldPart(
-            np.vstack([self.p.held_sphere_tip, self.mem.held_spheres_tip]),
+            np.vstack([self.p.held_sphere_tip, self._pipe_spheres_tip()]),
             Payload.point(self.p.payload_kg),
             _down_axis_constraint(self.p.upright_max_angle),
         )
@@ -420,13 +419,18 @@ class KittingSkills:
             return seen
         return max(seen, SUPPORTS[kind].plate_height - float(z.max() - g.T_world_grasp[2, 3]))
 
-    def _pipe_spheres(self, part: PartSegment) -> F64:
-        """Spheres (A, 4: x, y, z, r m, world) along a pipe's fitted cylinders, each grown by
-        ``held_pad`` (none for other parts: the one sphere between the fingers holds them)."""
+    def _pipe_spheres_tip(self) -> F64:
+        """Spheres (A, 4: x, y, z, r m, tip frame) along the held pipe's cylinders as fitted
+        before the grasp, each grown by ``held_pad`` (none for other parts, or with nothing
+        picked: the one sphere between the fingers holds them)."""
+        g, part = self.mem.grasp, self.mem.part
+        if g is None or part is None or not part.cylinders:
+            return np.zeros((0, 4))
         cyl = part.cylinders
+        T_tip_world = invert(g.T_world_grasp)
         return spheres_along(
-            np.array([c.p0_world for c in cyl]).reshape(-1, 3),
-            np.array([c.p1_world for c in cyl]).reshape(-1, 3),
+            transform_points(T_tip_world, np.array([c.p0_world for c in cyl])),
+            transform_points(T_tip_world, np.array([c.p1_world for c in cyl])),
             np.array([c.radius + self.p.held_pad for c in cyl]),
             self.p.held_spacing,
         )
@@ -605,10 +609,6 @@ class KittingSkills:
         g = mem.grasp = mem.grasps[k]
         part = mem.part = mem.parts[k]
         mem.hang = self._hang(g, part, task.part_kind if task is not None else "")
-        sph = self._pipe_spheres(part)
-        mem.held_spheres_tip = np.column_stack(
-            [transform_points(invert(g.T_world_grasp), sph[:, :3]), sph[:, 3]]
-        )
         self._gripper(g.opening, self.p.open_s)
         for raise_m in self.p.pregrasp_raises:  # higher on the same approach line
             T_pre = g.T_world_pregrasp.copy()
@@ -755,7 +755,7 @@ class KittingSkills:
         assert mem.grasp is not None
         z_release = T_world_slot[2, 3] + mem.hang + self.p.place_clearance
         # a pipe, longer than the compartment, is carried in over the rims
-        sph = mem.held_spheres_tip
+        sph = self._pipe_spheres_tip()
         over_rims = T_world_slot[2, 3] + KLT_FLOOR_BELOW_RIM + self.model.margin + RIM_CLEARANCE_M
         z_above = max(
             z_release + self.p.retreat,
