@@ -8,12 +8,19 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from kittingbot.core.records import LaserScan
-from kittingbot.execution.arm_executor import MAP_EXPLAINED_M, execute_arm_motion, unmapped
+from kittingbot.core.errors import SimulationError
+from kittingbot.core.records import JointTrajectory, LaserScan
+from kittingbot.execution.arm_executor import (
+    MAP_EXPLAINED_M,
+    execute_arm_motion,
+    follow_within_limits,
+    unmapped,
+)
 from kittingbot.execution.fake_robot import FakeRobot
 from kittingbot.navigation.localization import build_likelihood_field
 from kittingbot.navigation.records import OccupancyGrid
 from kittingbot.planning import DistanceField, JointGoal, build_problem, solve, warm_up
+from kittingbot.planning.monitor import tail
 from kittingbot.planning.robots import kmr_iiwa_arm
 from kittingbot.planning.safety import PersonTracker, SSMParams, protective_distance
 
@@ -290,3 +297,39 @@ def test_a_box_seen_before_the_arm_hides_it_stays_an_obstacle(setup):
     assert np.isfinite(res.first_detection_t)  # the hidden box blocked the path
     assert max(depth_into_box(q) for q in robot.log) < 0.0  # and the arm never touched it
     assert res.success or "blocked" in res.reason or "did not finish" in res.reason
+
+
+class RecordingRobot(FakeRobot):
+    """A FakeRobot that keeps the arm trajectories it accepted."""
+
+    def __init__(self, **kw) -> None:
+        super().__init__(**kw)
+        self.sent: list[JointTrajectory] = []
+
+    def follow_arm_trajectory(self, trajectory: JointTrajectory) -> None:
+        super().follow_arm_trajectory(trajectory)
+        self.sent.append(trajectory)
+
+
+def test_a_command_resampled_where_a_joint_turns_back_at_its_limit_is_kept_within_it():
+    """Regression (mission seed 2, "the arm refused the motion: arm trajectory leaves the joint
+    ranges"): knots within the limits whose Hermite interpolation bulges past one, resampled
+    between them, are clipped back; a real excess is still refused."""
+    model = kmr_iiwa_arm()
+    hi = model.upper[0]
+    q = np.tile(Q0, (3, 1))
+    q[:, 0] = [hi - 0.02, hi - 1e-4, hi - 1e-4]
+    v = np.zeros((3, 7))
+    v[:, 0] = [0.0, 0.2, -0.2]  # joint 0 turns back at its limit between the last two knots
+    traj = JointTrajectory(model.joint_names, np.array([0.0, 0.2, 0.25]), q, v)
+    mid = tail(traj, 0.225)
+    assert mid.positions[0, 0] > hi + 1e-4  # the bulge
+    robot = RecordingRobot(q_arm=Q0)
+    with pytest.raises(SimulationError, match="joint ranges"):
+        robot.follow_arm_trajectory(mid)
+    follow_within_limits(robot, model, mid)
+    assert robot.sent[-1].positions[0, 0] == hi  # the bulged knot, clipped
+    assert model.within_limits(robot.sent[-1].positions)
+    far = JointTrajectory(model.joint_names, mid.times, mid.positions + 0.05, mid.velocities)
+    with pytest.raises(SimulationError, match="joint ranges"):
+        follow_within_limits(robot, model, far)

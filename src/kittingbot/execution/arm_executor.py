@@ -73,6 +73,9 @@ SSM_RANGE_M = 4.0
 MAP_EXPLAINED_M = 0.12
 """m: a laser point this close to an occupied cell of the static map is the map (laser noise and
 the base pose estimate's error; as the navigation's moving-obstacle tracker)."""
+LIMIT_BULGE_RAD = 0.01
+"""rad: how far beyond a position limit a command's knot may be clipped back to it (see
+:func:`follow_within_limits`); a larger excess is a fault the controller refuses."""
 
 
 @dataclass(frozen=True)
@@ -262,6 +265,19 @@ def known_scene(points_world: F64, lo: F64, hi: F64, resolution: float) -> Dista
     return field
 
 
+def follow_within_limits(robot: RobotInterface, model: RobotModel, traj: JointTrajectory) -> None:
+    """Command ``traj`` with its knots clipped to the position limits where they exceed them by at
+    most ``LIMIT_BULGE_RAD``. A trajectory's cubic Hermite interpolation bulges past its knots
+    where a joint turns back; where it turns back at a limit, a knot resampled between checked
+    knots (a speed change, a switch, a tail) lies up to about a mrad beyond it, and the
+    controller refuses the whole motion (mission seed 2: "leaves the joint ranges")."""
+    q, lo, hi = traj.positions, model.lower, model.upper
+    bulge = ((q < lo) & (q >= lo - LIMIT_BULGE_RAD)) | ((q > hi) & (q <= hi + LIMIT_BULGE_RAD))
+    if np.any(bulge):
+        traj = replace(traj, positions=np.where(bulge, model.clip(q), q))
+    robot.follow_arm_trajectory(traj)
+
+
 def execute_arm_motion(
     robot: RobotInterface,
     model: RobotModel,
@@ -357,7 +373,7 @@ def execute_arm_motion(
         model, trajectory, t_start, rng, T_world_root=T_world_base, field=live, config=cfg,
         start_scale=rep.scale, held=held,
     )  # fmt: skip
-    robot.follow_arm_trajectory(command(trajectory, mon.progress, t_start))
+    follow_within_limits(robot, model, command(trajectory, mon.progress, t_start))
     events: list[ExecutionEvent] = []
     replans: list[float] = []
     first_det = float("nan")
@@ -390,7 +406,8 @@ def execute_arm_motion(
             lag = st.start_time - robot.now()
             if lag > 0:
                 robot.wait(lag)
-            robot.follow_arm_trajectory(tail(st.trajectory, max(robot.now() - st.start_time, 0)))
+            cmd = tail(st.trajectory, max(robot.now() - st.start_time, 0))
+            follow_within_limits(robot, model, cmd)
         if on_cycle is not None:
             on_cycle(robot.now())
         if st.action is Action.DONE or st.action is Action.FAIL:

@@ -53,6 +53,7 @@ from kittingbot.execution.arm_executor import (
     ROBOT_PADDING_M,
     depth_points,
     execute_arm_motion,
+    follow_within_limits,
     known_scene,
     look_at,
 )
@@ -471,10 +472,8 @@ class KittingSkills:
             m.a_max * self.p.linear_speed_scale,
             m.joint_names,
         )
-        # the spline through IK points on a joint limit overshoots it by up to a few mrad
-        traj = replace(traj, positions=m.clip(traj.positions))
-        try:
-            self.robot.follow_arm_trajectory(traj)
+        try:  # the spline through IK points on a joint limit overshoots it by a few mrad
+            follow_within_limits(self.robot, m, traj)
         except SimulationError as e:  # the controller refused the command
             return f"the arm refused the motion: {e}"
         self.robot.wait(float(traj.times[-1]) + 0.2)
