@@ -629,3 +629,35 @@ def test_a_lift_with_no_straight_line_ik_lets_go_and_backs_out_of_the_box() -> N
     assert res.reason == "lift: no straight-line IK (error 15.5 mm, 0.024 rad), backed out"
     assert [T[2, 3] for T in lines] == pytest.approx([0.8, 1.0, 0.9])  # down, (lift), back up
     assert robot.gripper_state().width == pytest.approx(0.05, abs=0.01)  # let go first
+
+
+def test_a_pre_grasp_configuration_is_kept_only_if_the_approach_and_lift_track_from_it() -> None:
+    """Mission seeds 6, 9 (the lift or the approach had no straight-line IK, found only once the
+    arm was there): of two IK configurations of one pre-grasp far out at the side, the one with
+    joint 1 near its limit runs it into the limit on the lift and is refused before moving; the
+    other is kept, and so is the planner's goal."""
+    from types import SimpleNamespace
+
+    from kittingbot.core.rng import make_rng
+    from kittingbot.execution.fake_robot import FakeRobot
+    from kittingbot.mission.skills import KittingSkills
+    from kittingbot.planning import PoseGoal, build_problem, fk_tip
+
+    q_limit = np.array([-2.9121, -1.1417, 1.8591, -0.9266, 1.0605, 1.6139, 0.3469])
+    q_other = np.array([0.2253, 1.4293, 1.2531, 0.9269, -1.4934, 1.9091, 0.2809])
+    robot = FakeRobot(q_arm=q_other)
+    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0))
+    T_wb = skills.T_world_base()
+    T_pre = fk_tip(skills.model, q_limit, T_wb)
+    np.testing.assert_allclose(fk_tip(skills.model, q_other, T_wb), T_pre, atol=2e-4)
+    T_grasp, T_lift = T_pre.copy(), T_pre.copy()
+    T_grasp[2, 3] -= 0.10
+    T_lift[2, 3] += 0.10
+    g = SimpleNamespace(T_world_grasp=T_grasp, T_world_lift=T_lift)
+    test = skills._straight_moves(g)  # type: ignore[arg-type]
+    assert test(q_limit).startswith("lift from there: no straight-line IK")
+    assert test(q_other) == ""
+    pb = build_problem(
+        skills.model, q_limit, PoseGoal(T_pre, accept=test), make_rng(1), T_world_root=T_wb
+    )
+    assert pb.goal_status.value == "success" and test(pb.q_goal) == ""

@@ -164,6 +164,22 @@ def test_unreachable_goals_fail_typed_and_fast(arm7, wall):
     assert res.status is PlanStatus.INVALID_INPUT and "limits" in res.reason
 
 
+def test_a_pose_goal_keeps_only_the_configurations_its_accept_test_keeps(arm7):
+    rng = np.random.default_rng(0)
+    T_goal = fk_tip(arm7, Q_B, T_WORLD_PEDESTAL)
+    pb = _build(
+        arm7, Q_A, PoseGoal(T_goal, accept=lambda q: "" if q[0] > 0 else "joint 1 ≤ 0"), rng,
+        T_world_root=T_WORLD_PEDESTAL,
+    )  # fmt: skip
+    assert pb.goal_status is PlanStatus.SUCCESS and pb.q_goal[0] > 0  # not Q_B itself
+    np.testing.assert_allclose(fk_tip(arm7, pb.q_goal, T_WORLD_PEDESTAL), T_goal, atol=1e-3)
+    pb = _build(
+        arm7, Q_A, PoseGoal(T_goal, accept=lambda q: "no straight line"), rng,
+        T_world_root=T_WORLD_PEDESTAL,
+    )  # fmt: skip
+    assert pb.goal_status is PlanStatus.GOAL_UNREACHABLE and "no straight line" in pb.goal_reason
+
+
 def test_pose_goal_keeps_the_part_upright_along_the_path(arm7, wall):
     # the tool z axis points down at the start; keep it within 0.25 rad of down all the way
     q0 = np.array([0.9, 0.5, 0.0, -1.4, 0.0, 1.24, 0.0])

@@ -31,6 +31,7 @@ while it thinks.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -452,19 +453,42 @@ class KittingSkills:
         T_up[:3, 0], T_up[:3, 1], T_up[:3, 2], T_up[:3, 3] = x, np.cross(z, x), z, T[:3, 3]
         return T_up
 
-    def _move_linear(self, T_world_goal: F64, steps: int = 12) -> str:
-        """Move the TCP along a straight line to ``T_world_goal`` (4, 4) with fixed orientation
-        (Cartesian, not checked against the scene: the short approach and retreat moves whose
-        clearance the grasp planner checked). "" or why it failed."""
+    def _line(self, q0: F64, T_world_goal: F64, steps: int = 12) -> tuple[F64, str]:
+        """Configurations (steps, n) rad taking the TCP from where ``q0`` puts it along a straight
+        line to ``T_world_goal`` (4, 4) with the goal's orientation, and "" — or why they do not
+        (IK error over 2 mm or 0.02 rad, or beyond the joint limits)."""
         T_wb = self.T_world_base()
-        q0 = self._q()
         T0 = fk_tip(self.model, q0, T_wb)
         s = np.linspace(0.0, 1.0, steps + 1)[1:]
         poses = np.repeat(T_world_goal[None], steps, axis=0)
         poses[:, :3, 3] = T0[:3, 3] + s[:, None] * (T_world_goal[:3, 3] - T0[:3, 3])
         Q, ep, er = track_poses(self.model, q0, poses, T_wb)
         if ep.max() > 2e-3 or er.max() > 2e-2 or not self.model.within_limits(Q):
-            return f"no straight-line IK (error {ep.max() * 1e3:.1f} mm, {er.max():.3f} rad)"
+            return Q, f"no straight-line IK (error {ep.max() * 1e3:.1f} mm, {er.max():.3f} rad)"
+        return Q, ""
+
+    def _straight_moves(self, g: Grasp) -> Callable[[F64], str]:
+        """The pre-grasp test of a pick: from a pre-grasp configuration the straight approach to
+        ``g``'s grasp and the lift from there can be tracked ("" or why not; the lift far out on a
+        high shelf stretches the elbow, and one IK branch runs joint 1 into its limit)."""
+
+        def test(q_pre: F64) -> str:
+            Q, why = self._line(q_pre, g.T_world_grasp)
+            if why:
+                return f"approach from there: {why}"
+            why = self._line(Q[-1], g.T_world_lift)[1]
+            return f"lift from there: {why}" if why else ""
+
+        return test
+
+    def _move_linear(self, T_world_goal: F64, steps: int = 12) -> str:
+        """Move the TCP along a straight line to ``T_world_goal`` (4, 4) with fixed orientation
+        (Cartesian, not checked against the scene: the short approach and retreat moves whose
+        clearance the grasp planner checked). "" or why it failed."""
+        q0 = self._q()
+        Q, why = self._line(q0, T_world_goal, steps)
+        if why:
+            return why
         m = self.model
         traj = time_parametrize(
             np.vstack([q0, Q]),
@@ -599,8 +623,9 @@ class KittingSkills:
         return StepResult(Outcome.OK)
 
     def pick(self, robot: RobotInterface, task: PickTask | None, ms: MissionState) -> StepResult:
-        """Pre-grasp (planned), straight down, close, straight up — with the next-ranked grasp;
-        a lift with no straight-line IK lets go and backs out to the pre-grasp."""
+        """Pre-grasp (planned, to an arm configuration from which the straight approach and lift
+        can be tracked), straight down, close, straight up — with the next-ranked grasp; a lift
+        with no straight-line IK all the same lets go and backs out to the pre-grasp."""
         mem = self._memory(ms)
         if not mem.grasps:
             return StepResult(Outcome.FAILED, "no grasp to try")
@@ -612,7 +637,7 @@ class KittingSkills:
         for raise_m in self.p.pregrasp_raises:  # higher on the same approach line
             T_pre = g.T_world_pregrasp.copy()
             T_pre[:3, 3] -= raise_m * g.T_world_grasp[:3, 2]
-            why = self._move_arm(PoseGoal(T_pre))
+            why = self._move_arm(PoseGoal(T_pre, accept=self._straight_moves(g)))
             if not why.startswith("goal:"):
                 break
         if why:

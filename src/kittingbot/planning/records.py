@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import enum
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -42,11 +43,14 @@ class PoseGoal:
     """A tip pose goal ``T_world_tip`` (4, 4). Candidates: the end of the tool's swing from the
     start followed by IK (its path is the initial trajectory), and the valid IK solutions closest
     to the start from ``n_seeds`` seeds (straight initial trajectories), ``n_candidates`` in all;
-    the one whose initial trajectory has the lowest phase-1 cost is kept."""
+    the one whose initial trajectory has the lowest phase-1 cost is kept. ``accept`` (optional)
+    is the caller's test of a goal configuration (n,) rad: "" keeps it as a candidate, otherwise
+    it says why not (e.g. the straight moves that follow the goal cannot be tracked from it)."""
 
     T_world_tip: F64
     n_seeds: int = 16
     n_candidates: int = 4
+    accept: Callable[[F64], str] | None = None
 
 
 @dataclass(frozen=True)

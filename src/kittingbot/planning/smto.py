@@ -241,8 +241,9 @@ def build_problem(
     primitives) plus the model's own static shapes; ``attached_spheres_tip`` (A, 4) are spheres
     of a held part in the tip frame. ``held`` gives a held part's spheres, payload and
     constraint in one (instead of those three). A :class:`PoseGoal` is solved by IK (``rng``
-    seeds it): the collision-free, constraint-satisfying solution closest to the start is kept;
-    if there is none the problem carries the failure (``goal_status``).
+    seeds it): of the collision-free, constraint-satisfying solutions the goal's ``accept`` keeps,
+    the one closest to the start; if there is none the problem carries the failure
+    (``goal_status``).
     """
     if held is not None:
         if constraint is not None or payload is not None or attached_spheres_tip is not None:
@@ -291,16 +292,24 @@ def build_problem(
         )
     ev = _Evaluator(problem, 1)
     last = ""
+
+    def goal_ok(q: F64) -> tuple[bool, str]:
+        ok, _, why = _config_ok(problem, ev, q)
+        if ok and goal.accept is not None:
+            why = goal.accept(q)
+            ok = not why
+        return ok, why
+
     candidates: list[tuple[F64, F64 | None]] = []  # (goal, its initial keyframes or None)
     # the goal reached by following a swing of the tool from the start (same arm branch)
     poses = swing_poses(model, q0, goal.T_world_tip, cfg.n_keyframes, T0)
     Q, ep, er = track_poses(model, q0, poses, T0)
-    if ep[-1] < 1e-4 and er[-1] < 1e-3 and _config_ok(problem, ev, Q[-1])[0]:
+    if ep[-1] < 1e-4 and er[-1] < 1e-3 and goal_ok(Q[-1])[0]:
         Q[0] = q0
         # the followed path is a good start only if it stayed on the swing (no jump)
         candidates.append((Q[-1].copy(), Q if ep.max() < 0.02 and er.max() < 0.05 else None))
     for q in ik.solutions:
-        ok, _, why = _config_ok(problem, ev, q)
+        ok, why = goal_ok(q)
         if ok:
             candidates.append((q, None))
             if len(candidates) == goal.n_candidates:
