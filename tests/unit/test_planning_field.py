@@ -185,7 +185,7 @@ def test_points_on_a_held_part_are_removed_with_the_robot():
 
 
 def test_spheres_along_cylinders_hold_the_whole_cylinder_and_nothing_far_beyond():
-    from kittingbot.planning.collision import spheres_along
+    from kittingbot.planning.robot_model import spheres_along
 
     p0 = np.array([[0.0, 0.0, 0.0], [0.2, 0.0, 0.0]])
     p1 = np.array([[0.2, 0.0, 0.0], [0.3, 0.1, 0.05]])

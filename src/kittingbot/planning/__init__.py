@@ -9,12 +9,7 @@ Typical use::
     result = solve(problem, rng)          # PlanResult: status, reason, trajectory, costs, timing
 """
 
-from kittingbot.planning.collision import (
-    CollisionScene,
-    build_scene,
-    remove_robot_points,
-    spheres_along,
-)
+from kittingbot.planning.collision import CollisionScene, build_scene, remove_robot_points
 from kittingbot.planning.distance_field import DistanceField
 from kittingbot.planning.dynamics import Payload, inverse_dynamics
 from kittingbot.planning.kinematics import IKResult, fk_tip, jacobian, solve_ik, sphere_centers
@@ -37,6 +32,7 @@ from kittingbot.planning.robot_model import (
     RobotModel,
     load_mjcf,
     load_urdf,
+    spheres_along,
 )
 from kittingbot.planning.smto import build_problem, check_trajectory, solve, warm_up
 from kittingbot.planning.trajectory import time_parametrize

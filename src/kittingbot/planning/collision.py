@@ -458,19 +458,3 @@ def remove_robot_points(
         idx = np.flatnonzero(keep)
         keep[idx[(d <= padding).any(axis=1)]] = False
     return p[keep]
-
-
-def spheres_along(p0: F64, p1: F64, radius: F64, spacing: float) -> F64:
-    """Spheres (A, 4: x, y, z, r m, in the points' frame) along the axes ``p0`` → ``p1`` (k, 3)
-    of cylinders of ``radius`` (k,) m, at most ``spacing`` m apart on each axis (both ends
-    included) — a held pipe's collision model from its fitted cylinders. Each sphere's radius
-    is grown so that consecutive spheres hold the whole cylinder between them:
-    √(radius² + (gap / 2)²) for the actual gap. No cylinders: no spheres."""
-    out = []
-    ends = zip(np.reshape(p0, (-1, 3)), np.reshape(p1, (-1, 3)), np.ravel(radius), strict=True)
-    for a, b, r in ends:
-        n = max(1, int(np.ceil(np.linalg.norm(b - a) / spacing)))
-        gap = np.linalg.norm(b - a) / n
-        c = a + np.linspace(0.0, 1.0, n + 1)[:, None] * (b - a)
-        out.append(np.column_stack([c, np.full(n + 1, np.hypot(r, gap / 2))]))
-    return np.concatenate(out) if out else np.zeros((0, 4))

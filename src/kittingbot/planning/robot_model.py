@@ -425,6 +425,22 @@ def _merge_inertia(parts: list[tuple[float, F64, F64]]) -> tuple[float, F64, F64
 # --------------------------------------------------------------------------------------------
 
 
+def spheres_along(p0: F64, p1: F64, radius: F64, spacing: float) -> F64:
+    """Spheres (A, 4: x, y, z, r m, in the points' frame) along the axes ``p0`` → ``p1`` (k, 3)
+    of cylinders of ``radius`` (k,) m, at most ``spacing`` m apart on each axis (both ends
+    included) — a held pipe's collision model from its fitted cylinders. Each sphere's radius
+    is grown so that consecutive spheres hold the whole cylinder between them:
+    √(radius² + (gap / 2)²) for the actual gap. No cylinders: no spheres."""
+    out = []
+    ends = zip(np.reshape(p0, (-1, 3)), np.reshape(p1, (-1, 3)), np.ravel(radius), strict=True)
+    for a, b, r in ends:
+        n = max(1, int(np.ceil(np.linalg.norm(b - a) / spacing)))
+        gap = np.linalg.norm(b - a) / n
+        c = a + np.linspace(0.0, 1.0, n + 1)[:, None] * (b - a)
+        out.append(np.column_stack([c, np.full(n + 1, np.hypot(r, gap / 2))]))
+    return np.concatenate(out) if out else np.zeros((0, 4))
+
+
 def spheres_from_primitive(kind: int, T_frame_prim: F64, size: F64, margin: float) -> F64:
     """Spheres (m, 4) as (x, y, z, r) in the frame that cover the primitive, inflated by margin.
 
@@ -433,16 +449,14 @@ def spheres_from_primitive(kind: int, T_frame_prim: F64, size: F64, margin: floa
     """
     if kind == PRIM_SPHERE:
         local = np.array([[0.0, 0.0, 0.0, size[0]]])
-    elif kind in (PRIM_CAPSULE, PRIM_CYLINDER):
+    elif kind == PRIM_CAPSULE:
         r, h = size[0], size[1]
-        if kind == PRIM_CAPSULE:
-            n = max(1, math.ceil(2 * h / r) + 1)
-            z = np.linspace(-h, h, n)
-            s = 2 * h / (n - 1) if n > 1 else 0.0
-        else:
-            n = max(1, math.ceil(2 * h / r))
-            s = 2 * h / n
-            z = -h + s * (np.arange(n) + 0.5)
+        local = spheres_along(np.array([0.0, 0.0, -h]), np.array([0.0, 0.0, h]), np.array(r), r)
+    elif kind == PRIM_CYLINDER:
+        r, h = size[0], size[1]
+        n = max(1, math.ceil(2 * h / r))
+        s = 2 * h / n
+        z = -h + s * (np.arange(n) + 0.5)
         R = math.sqrt(r * r + (s / 2) ** 2)
         local = np.stack([np.zeros(n), np.zeros(n), z, np.full(n, R)], axis=1)
     elif kind == PRIM_BOX:
