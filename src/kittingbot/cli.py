@@ -45,7 +45,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     from kittingbot.demo import run_demo
 
-    return run_demo(_scenario(args), args.seed, Path(args.out), console)
+    return run_demo(_scenario(args), args.seed, Path(args.out), console, args.replayable)
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:
@@ -80,8 +80,9 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     if args.jobs < 1:
         raise InputError(f"option '--jobs': needs at least 1 process, got {args.jobs}")
     return run_suite(
-        args.suite, n=args.n, seed=args.seed, json_path=args.json, console=console, jobs=args.jobs
-    )
+        args.suite, n=args.n, seed=args.seed, json_path=args.json, console=console, jobs=args.jobs,
+        replayable=args.replayable,
+    )  # fmt: skip
 
 
 def _cmd_map(args: argparse.Namespace) -> int:
@@ -137,6 +138,12 @@ def _cmd_replan_demo(args: argparse.Namespace) -> int:
     return run_replan_demo(args.seed, Path(args.out), console)
 
 
+REPLAYABLE_HELP = (
+    "a run its seed alone decides: compute is not charged to the robot's clock and the arm "
+    "planners stop on iteration budgets"
+)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The CLI's argument parser (subcommands with their flags)."""
     p = _Parser(
@@ -168,6 +175,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     q = sub.add_parser("demo", help="the main job: run the showcase on the twin and report")
     scenario_args(q)
+    q.add_argument("--replayable", action="store_true", help=REPLAYABLE_HELP)
     q.add_argument("--out", default="out/demo", help="output folder (default: out/demo)")
     q.set_defaults(func=_cmd_demo)
 
@@ -225,6 +233,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument(
         "--jobs", type=int, default=1, help="worker processes, for suites that can (replanning)"
     )
+    q.add_argument("--replayable", action="store_true", help=REPLAYABLE_HELP + " (mission)")
     q.set_defaults(func=_cmd_bench)
     return p
 

@@ -22,6 +22,7 @@ from kittingbot.execution.interface import RobotInterface
 from kittingbot.mission import PickTask
 from kittingbot.mission.fsm import MissionState, State
 from kittingbot.mission.runner import Skill, StepResult
+from kittingbot.mission.skills import SkillParams
 from kittingbot.sim.simulation import Simulation
 from kittingbot.sim.snapshot import hero_image
 from kittingbot.twin_mission import MissionOutcome, TwinMission, Wrapper
@@ -64,9 +65,12 @@ def _table(out: MissionOutcome) -> Table:
     return table
 
 
-def run_demo(sc: Scenario, seed: int | None, out_dir: Path, console: Console) -> int:
-    """Run the kitting mission of ``sc`` and write its files to ``out_dir``; exit code 0 when
-    the mission is done and every part the robot reports as kitted is in its compartment."""
+def run_demo(
+    sc: Scenario, seed: int | None, out_dir: Path, console: Console, replayable: bool = False
+) -> int:
+    """Run the kitting mission of ``sc`` and write its files to ``out_dir`` (``replayable``: see
+    :meth:`~kittingbot.mission.skills.SkillParams.replayable`); exit code 0 when the mission is
+    done and every part the robot reports as kitted is in its compartment."""
     console.print(
         f"[bold]kittingbot[/bold] demo — scenario [bold]{sc.name}[/bold]: {sc.description}"
     )
@@ -74,7 +78,7 @@ def run_demo(sc: Scenario, seed: int | None, out_dir: Path, console: Console) ->
     steps.mkdir(parents=True, exist_ok=True)
     for old in steps.glob("*.png"):
         old.unlink()
-    tm = TwinMission(sc, seed)
+    tm = TwinMission(sc, seed, SkillParams().replayable() if replayable else None)
     console.print(f"world built and planners warmed up in {tm.setup_wall_s:.1f} s")
     console.print(
         "kit: " + ", ".join(f"{t.part_kind} from {t.container} → compartment {t.kit_slot}"

@@ -18,13 +18,14 @@ from kittingbot.core.transforms import se2_to_T
 from kittingbot.execution.arm_executor import depth_points
 from kittingbot.execution.sim_robot import SimRobot
 from kittingbot.mission.fsm import State
-from kittingbot.mission.skills import FINGER_CLEARANCE_M
+from kittingbot.mission.runner import Skill
+from kittingbot.mission.skills import FINGER_CLEARANCE_M, SkillParams
 from kittingbot.perception.kit_compartment import look_into_compartment
 from kittingbot.planning.kinematics import solve_ik
 from kittingbot.planning.robots import kit_slots_in_base, kmr_iiwa_arm
 from kittingbot.sim.kit_check import kit_contents, part_truths
 from kittingbot.sim.simulation import Simulation
-from kittingbot.twin_mission import TwinMission
+from kittingbot.twin_mission import MissionOutcome, TwinMission
 
 pytestmark = pytest.mark.integration
 
@@ -98,20 +99,35 @@ def one_part_scenario():
     return apply_overrides(sc, ["kit.compartments=[{slot: 1, part: es1}]"])
 
 
-@pytest.mark.slow
-def test_the_robot_kits_one_support_by_sensing_alone() -> None:
-    """Opt-in: a mission is not reproducible on a loaded machine (compute time is charged to
-    the sim clock); this one passed in 4 of 6 runs here — the failures (a part reported kitted
-    that was not in its compartment, a task handed to a worker) are open defects."""
-    tm = TwinMission(one_part_scenario(), seed=3)
-    try:
-        out = tm.run()
-    finally:
-        tm.close()
+def test_the_robot_kits_one_support_by_sensing_alone_and_the_replayable_run_replays() -> None:
+    """A replayable mission (no compute charged, planners on iteration budgets) kits the support,
+    and run again from its seed takes the same steps at the same robot times to the same kit."""
+
+    def run() -> tuple[list[str], MissionOutcome]:
+        steps: list[str] = []
+
+        def wrap(state: State, skill: Skill) -> Skill:
+            def logged(robot, task, ms):  # type: ignore[no-untyped-def]
+                r = skill(robot, task, ms)
+                steps.append(f"{robot.now():.6f} {state.value} {r.outcome.value} {r.reason}")
+                return r
+
+            return logged
+
+        tm = TwinMission(one_part_scenario(), seed=3, params=SkillParams().replayable())
+        try:
+            return steps, tm.run(wrap)
+        finally:
+            tm.close()
+
+    steps, out = run()
     assert out.report.state is State.DONE, out.report.reason
     assert [t.result for t in out.report.tasks] == ["kitted"]
     assert out.contents[1] == ("es1",)
     assert out.claims_confirmed and out.correct_compartments == 1
+    again, out2 = run()
+    assert again == steps
+    assert out2.report.duration_s == out.report.duration_s and out2.contents == out.contents
 
 
 @pytest.mark.slow

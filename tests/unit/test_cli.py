@@ -52,3 +52,9 @@ def test_bad_override_is_reported(capsys: pytest.CaptureFixture[str]) -> None:
     code = main(["render", "--out", "/tmp/unused", "--set", "sim.timestep_s=fast"])
     assert code == 2
     assert "sim.timestep_s" in capsys.readouterr().err
+
+
+def test_replayable_is_refused_by_a_suite_without_it(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "planning", "--n", "1", "--replayable"]) == 2
+    err = capsys.readouterr().err
+    assert "'--replayable'" in err and "planning" in err and len(err.strip().splitlines()) == 1

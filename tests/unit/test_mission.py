@@ -130,3 +130,25 @@ def test_runner_on_a_fake_robot_journals_every_transition() -> None:
 def test_runner_refuses_a_missing_skill() -> None:
     with pytest.raises(ValueError, match="no skill"):
         run_mission(two_tasks(), {}, FakeRobot())
+
+
+def test_compute_is_charged_to_the_robot_clock_on_the_clock_given() -> None:
+    """The measured CPU time of a busy loop advances the robot's clock; the frozen clock of a
+    replayable run charges nothing."""
+    from kittingbot.core.clock import cpu_clock, frozen_clock
+    from kittingbot.mission import charge_compute
+    from kittingbot.mission.skills import SkillParams
+
+    def busy(n: int) -> int:
+        return sum(i * i for i in range(n))
+
+    robot = FakeRobot(dt=1e-4)
+    assert charge_compute(robot, cpu_clock, busy, 300_000) == busy(300_000)
+    assert robot.now() > 5e-3  # tens of ms of CPU
+    t = robot.now()
+    charge_compute(robot, frozen_clock, busy, 300_000)
+    assert robot.now() == t
+    p = SkillParams().replayable()
+    assert p.monitor.clock is frozen_clock
+    assert p.planner.time_budget_s == p.monitor.replan.time_budget_s == float("inf")
+    assert 0 < p.monitor.replan.max_iters_phase1 < p.planner.max_iters_phase1

@@ -8,7 +8,9 @@ DONE), ``parts_kitted_rate`` (right compartments over all), ``claims_wrong`` (pa
 reported as kitted that are not in their compartment), ``handed_to_worker``, ``retries``
 (failed steps that were retried), robot time of the mission (median, p95) and wall time per
 mission (a machine shared with other jobs inflates it). ``--jobs J`` runs J missions at once in
-separate processes.
+separate processes. ``--replayable``: missions their seed alone decides, to replay a failure
+(no compute charged to the robot's clock, so robot times are shorter than a real computer's;
+the arm planners stop on iteration budgets).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ from __future__ import annotations
 import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 from rich.console import Console
@@ -27,6 +30,7 @@ from kittingbot.execution.interface import RobotInterface
 from kittingbot.mission.fsm import MissionState, State
 from kittingbot.mission.plan import PickTask
 from kittingbot.mission.runner import Skill, StepResult
+from kittingbot.mission.skills import SkillParams
 from kittingbot.sim.kit_check import kit_contents
 from kittingbot.twin_mission import MissionOutcome, TwinMission, Wrapper
 
@@ -82,10 +86,12 @@ class MissionRun:
         }
 
 
-def run_one(seed: int) -> MissionRun:
-    """The showcase mission with ``seed`` on a fresh twin, every failed step recorded."""
+def run_one(seed: int, replayable: bool = False) -> MissionRun:
+    """The showcase mission with ``seed`` on a fresh twin, every failed step recorded
+    (``replayable``: see :meth:`~kittingbot.mission.skills.SkillParams.replayable`)."""
     w0 = time.perf_counter()
-    tm = TwinMission(load_scenario("showcase"), seed)
+    params = SkillParams().replayable() if replayable else None
+    tm = TwinMission(load_scenario("showcase"), seed, params)
     failures: list[str] = []
     placed: list[str] = []
     try:
@@ -95,10 +101,10 @@ def run_one(seed: int) -> MissionRun:
     return MissionRun(seed, out, tuple(failures), tuple(placed), time.perf_counter() - w0)
 
 
-def run_many(seeds: Sequence[int], jobs: int = 1) -> Iterator[MissionRun]:
+def run_many(seeds: Sequence[int], jobs: int = 1, replayable: bool = False) -> Iterator[MissionRun]:
     """Missions of ``seeds`` in order, over ``jobs`` processes; each mission depends on its seed
-    only (up to the compute time charged to the robot clock)."""
-    return map_in_processes(run_one, seeds, jobs)
+    only, up to the compute time charged to the robot clock (none if ``replayable``)."""
+    return map_in_processes(partial(run_one, replayable=replayable), seeds, jobs)
 
 
 def run(
@@ -107,13 +113,15 @@ def run(
     console: Console,
     jobs: int = 1,
     partial_json: Path | None = None,
+    replayable: bool = False,
 ) -> SuiteResult:
     """``n`` missions (default :data:`DEFAULT_N`, 3–10 min each) with seeds ``seed``,
     ``seed+1``… over ``jobs`` processes; after each mission the result so far is written to
-    ``partial_json`` if given."""
+    ``partial_json`` if given. ``replayable``: missions their seed alone decides (no compute
+    charged to the robot; its robot times are then shorter than a real computer's)."""
     n = n or DEFAULT_N
     runs: list[MissionRun] = []
-    for r in run_many(range(seed, seed + n), jobs):
+    for r in run_many(range(seed, seed + n), jobs, replayable):
         runs.append(r)
         out = r.outcome
         console.print(
@@ -128,11 +136,11 @@ def run(
         if not out.claims_confirmed:
             console.print(f"    placed: {'; '.join(r.placed)}")
         if partial_json is not None and len(runs) < n:
-            _result(runs, seed, jobs).write(partial_json)
-    return _result(runs, seed, jobs)
+            _result(runs, seed, jobs, replayable).write(partial_json)
+    return _result(runs, seed, jobs, replayable)
 
 
-def _result(runs: list[MissionRun], seed: int, jobs: int) -> SuiteResult:
+def _result(runs: list[MissionRun], seed: int, jobs: int, replayable: bool) -> SuiteResult:
     outs = [r.outcome for r in runs]
     total = sum(len(o.plan.tasks) for o in outs)
     robot_s = summary([o.report.duration_s for o in outs])
@@ -149,5 +157,9 @@ def _result(runs: list[MissionRun], seed: int, jobs: int) -> SuiteResult:
         "mission_robot_s_p95": robot_s["p95"],
         "mission_wall_s_median": summary([r.wall_s for r in runs])["median"],
     }
-    details: dict[str, object] = {"missions": [r.detail() for r in runs], "jobs": jobs}
+    details: dict[str, object] = {
+        "missions": [r.detail() for r in runs],
+        "jobs": jobs,
+        "replayable": replayable,
+    }
     return SuiteResult("mission", len(runs), seed, metrics, details=details)

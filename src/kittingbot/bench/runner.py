@@ -40,6 +40,11 @@ def takes_jobs(name: str) -> bool:
     return "jobs" in inspect.signature(_suite(name)).parameters
 
 
+def takes_replayable(name: str) -> bool:
+    """Whether suite ``name`` can run replayable episodes (``run(…, replayable=True)``)."""
+    return "replayable" in inspect.signature(_suite(name)).parameters
+
+
 def pin_to_one_core() -> int | None:
     """Pin this process to one CPU (timings are per core); returns the core or None."""
     if not hasattr(os, "sched_setaffinity"):
@@ -56,16 +61,21 @@ def run_suite(
     json_path: Path | None,
     console: Console,
     jobs: int = 1,
+    replayable: bool = False,
 ) -> int:
     """Run suite ``name`` pinned to one core (or its episodes over ``jobs`` processes free to
     use every core, where the suite can; it then writes the result so far to
-    ``<json>.partial.json`` as it goes); print the metrics table; write JSON if asked."""
+    ``<json>.partial.json`` as it goes); ``replayable``: episodes their seed alone decides, where
+    the suite can; print the metrics table; write JSON if asked."""
     if jobs > 1 and not takes_jobs(name):
         raise InputError(f"option '--jobs': suite '{name}' runs in one process only")
+    if replayable and not takes_replayable(name):
+        raise InputError(f"option '--replayable': suite '{name}' has no replayable mode")
     pin_to_one_core()
+    extra = {"replayable": True} if replayable else {}
     if takes_jobs(name):
         partial = json_path.with_suffix(".partial.json") if json_path is not None else None
-        result = _suite(name)(n, seed, console, jobs=jobs, partial_json=partial)
+        result = _suite(name)(n, seed, console, jobs=jobs, partial_json=partial, **extra)
     else:
         result = _suite(name)(n, seed, console)
     table = Table(title=f"bench {name} (n = {result.n}, seed = {result.seed})")

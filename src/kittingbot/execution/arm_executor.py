@@ -17,7 +17,6 @@ people even when they stand still (see :mod:`kittingbot.planning.safety`).
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
@@ -298,8 +297,9 @@ def execute_arm_motion(
     """Execute ``trajectory`` (starting at the arm's current configuration) with monitoring.
 
     ``scene_field`` holds the known scene (not modified); ``T_world_base`` the base pose
-    estimate. Compute time of perception and monitoring (CPU time of this process) is charged
-    with ``robot.wait``; rendering the camera frame is the sensor's, not charged.
+    estimate. Compute time of perception and monitoring (on ``config.clock``: by default the CPU
+    time of this process) is charged with ``robot.wait``; rendering the camera frame is the
+    sensor's, not charged.
     ``tracker`` (optional) a person tracker kept across motions (its parameters replace
     ``ssm``); a fresh one first observes ``SSMParams.warmup_s`` with the arm at rest (people
     must be classified before the arm may start), then the arm starts at the speed scale
@@ -331,11 +331,12 @@ def execute_arm_motion(
 
     def sense(t: float) -> tuple[SeparationReport, float]:
         """Perceive at sim time ``t``: track people, rebuild the live field; the report and
-        the compute time (s, CPU; rendering the frames is the sensors', not counted)."""
+        the compute time (s, on ``config.clock``; rendering the frames is the sensors', not
+        counted)."""
         views = [
             depth_view(robot, c, CAMERA_DEPTH_MAX_M[c], CAMERA_PIXEL_STRIDE[c]) for c in cameras
         ]
-        w0 = time.process_time()
+        w0 = cfg.clock()
         q = robot.arm_state().position
         found, cam = [], np.zeros((0, 3))
         for c, view in zip(cameras, views, strict=True):
@@ -358,7 +359,7 @@ def execute_arm_motion(
         live.dist[:] = scene_field.dist
         if obstacles.shape[0]:
             live.add_points(obstacles)
-        return rep, time.process_time() - w0
+        return rep, cfg.clock() - w0
 
     period = 1.0 / cfg.rate_hz
     # separation monitoring first: a person must be classified before the arm may start

@@ -9,11 +9,11 @@ clock with :func:`charge_compute` (the robot waits while it thinks).
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
+from kittingbot.core.clock import ComputeClock
 from kittingbot.execution.interface import RobotInterface
 from kittingbot.mission.fsm import MissionState, Outcome, State, TaskRecord, start, transition
 from kittingbot.mission.journal import Journal
@@ -33,13 +33,18 @@ class StepResult:
 Skill = Callable[[RobotInterface, PickTask | None, MissionState], StepResult]
 
 
-def charge_compute(robot: RobotInterface, fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
-    """Run ``fn`` and let the robot's clock advance by the CPU time it took (the process's:
-    a computer of its own would not wait for other programs, as the wall clock on a shared
-    machine does)."""
-    t0 = time.process_time()
+def charge_compute(
+    robot: RobotInterface,
+    clock: ComputeClock,
+    fn: Callable[..., T],
+    *args: Any,
+    **kwargs: Any,
+) -> T:
+    """Run ``fn`` and let the robot's clock advance by the compute time it took on ``clock``
+    (:func:`~kittingbot.core.clock.cpu_clock`: this process's CPU time)."""
+    t0 = clock()
     out = fn(*args, **kwargs)
-    robot.wait(time.process_time() - t0)
+    robot.wait(clock() - t0)
     return out
 
 

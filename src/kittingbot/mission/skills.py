@@ -30,9 +30,9 @@ while it thinks.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -47,6 +47,7 @@ from kittingbot.assets.robot import (
     WRIST_CAMERA,
 )
 from kittingbot.config.schema import Scenario
+from kittingbot.core.clock import frozen_clock
 from kittingbot.core.errors import SimulationError
 from kittingbot.core.records import RGBDFrame
 from kittingbot.core.transforms import invert, rot_z, se2_to_T, transform_points
@@ -92,6 +93,7 @@ from kittingbot.planning import (
     JointGoal,
     Payload,
     PoseGoal,
+    SMTOConfig,
     build_problem,
     fk_tip,
     remove_robot_points,
@@ -101,11 +103,12 @@ from kittingbot.planning import (
     warm_up,
 )
 from kittingbot.planning.kinematics import track_poses
-from kittingbot.planning.monitor import warm_up_monitor
+from kittingbot.planning.monitor import MonitorConfig, warm_up_monitor
 from kittingbot.planning.robots import kit_slots_in_base, kmr_iiwa_arm
 from kittingbot.planning.safety import PersonTracker
 
 F64 = NDArray[np.float64]
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -162,6 +165,20 @@ class SkillParams:
     show_turns_deg: tuple[float, ...] = (0.0, 45.0, -45.0)
     max_occluded: float = 0.1
     occlusion_wait_s: float = 10.0
+    planner: SMTOConfig = field(default_factory=SMTOConfig)
+    monitor: MonitorConfig = field(default_factory=MonitorConfig)
+
+    def replayable(self) -> SkillParams:
+        """These settings for a run that its seed alone decides (a failure replays): compute is
+        not charged to the robot (:func:`~kittingbot.core.clock.frozen_clock`) and the arm
+        planners stop on iteration budgets instead of time budgets (``REPLAY_*_ITERATIONS``)."""
+        mon = self.monitor
+        replan = _iteration_budget(mon.replan, REPLAY_REPLAN_ITERATIONS)
+        return replace(
+            self,
+            planner=_iteration_budget(self.planner, REPLAY_PLAN_ITERATIONS),
+            monitor=replace(mon, clock=frozen_clock, replan=replan),
+        )
 
 
 @dataclass
@@ -176,6 +193,17 @@ class TaskMemory:
     part: PartSegment | None = None
     hang: float = 0.05
     rejected: list[F64] = field(default_factory=list)
+
+
+REPLAY_PLAN_ITERATIONS = 1500
+REPLAY_REPLAN_ITERATIONS = 50
+"""SMTO iteration budgets of replayable runs (the mission's plans, the executor's replans):
+about what their time budgets (3 s, 0.1 s) allow on one core."""
+
+
+def _iteration_budget(cfg: SMTOConfig, iterations: int) -> SMTOConfig:
+    """``cfg`` stopping after ``iterations`` phase-1 iterations, not on time."""
+    return replace(cfg, time_budget_s=float("inf"), max_iters_phase1=iterations)
 
 
 LAYOUT_SPACING_M = 0.02
@@ -334,6 +362,10 @@ class KittingSkills:
             State.DELIVER: self.deliver,
         }
 
+    def _charged(self, fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
+        """``fn(*args, **kwargs)``, its compute time charged to the robot's clock."""
+        return charge_compute(self.robot, self.p.monitor.clock, fn, *args, **kwargs)
+
     def _memory(self, ms: MissionState) -> TaskMemory:
         if self.mem.task != ms.task:
             self.mem = TaskMemory(task=ms.task)
@@ -347,7 +379,7 @@ class KittingSkills:
     def _sense_field(self, cameras: tuple[str, ...]) -> None:
         """Rebuild the arm planner's known scene from the cameras' current frames
         (:func:`~kittingbot.execution.arm_executor.known_scene`) plus the known layout."""
-        t0 = time.process_time()
+        t0 = self.p.monitor.clock()
         T_wb = self.T_world_base()
         q = self._q()
         pts = [depth_points(self.robot, cam) for cam in cameras]
@@ -359,7 +391,7 @@ class KittingSkills:
         fld = known_scene(p, lo, hi, self.p.field_resolution)
         fld.add_points(self.layout)  # what the robot knows of the layout, also where it is hidden
         self.field = fld
-        self.robot.wait(time.process_time() - t0)
+        self.robot.wait(self.p.monitor.clock() - t0)
 
     def _scene(self) -> DistanceField:
         if self.field is None:
@@ -379,13 +411,13 @@ class KittingSkills:
                 return f"turning the part upright: {why}"
         part = self._held_part() if held else None
         q0 = self._q()
-        t0 = time.process_time()
+        t0 = self.p.monitor.clock()
         pb = build_problem(
             self.model, q0, goal, self.rng, T_world_root=T_wb, field=self._scene(),
-            held=part,
+            held=part, config=self.p.planner,
         )  # fmt: skip
         res = solve(pb, self.rng) if pb.goal_status.value == "success" else None
-        self.robot.wait(time.process_time() - t0)
+        self.robot.wait(self.p.monitor.clock() - t0)
         if res is None:
             return f"goal: {pb.goal_reason}"
         if not res.success or res.trajectory is None:
@@ -393,7 +425,7 @@ class KittingSkills:
         try:
             ex = execute_arm_motion(
                 self.robot, self.model, res.trajectory, self._scene(), T_wb, self.rng,
-                tracker=self.tracker, laser_map=self.laser_map, held=part,
+                config=self.p.monitor, tracker=self.tracker, laser_map=self.laser_map, held=part,
             )  # fmt: skip
         except SimulationError as e:  # the controller refused a command
             return f"execution: the arm refused the motion: {e}"
@@ -526,17 +558,17 @@ class KittingSkills:
         for _ in range(3):
             nav.step(robot.odometry(), robot.laser_scans(), robot.now(), dt)
             robot.wait(dt)
-        r = charge_compute(self.robot, nav.set_goal, goal, dock=dock, approach_base=approach)
+        r = self._charged(nav.set_goal, goal, dock=dock, approach_base=approach)
         if not r.ok:
             return f"planning: {r.reason}"
         t0 = robot.now()
         state, reason = nav.state, ""
         while robot.now() - t0 < self.p.nav_time_limit_s:
-            w0 = time.process_time()
+            w0 = self.p.monitor.clock()
             st = nav.step(robot.odometry(), robot.laser_scans(), robot.now(), dt)
             robot.command_base_velocity(st.command.twist_base)
             state, reason = st.state, st.reason
-            robot.wait(max(dt, time.process_time() - w0))
+            robot.wait(max(dt, self.p.monitor.clock() - w0))
             if state in (NavState.SUCCEEDED, NavState.FAILED):
                 break
         robot.command_base_velocity(np.zeros(3))
@@ -572,7 +604,7 @@ class KittingSkills:
         rim = nominal + np.array([0.0, 0.0, model.height])
         look_at(robot, rim, self.T_world_base())
         frame = robot.rgbd(PTSS_CAMERA.name)
-        res = charge_compute(self.robot, detect_containers, frame, [model], self.detector, self.rng)
+        res = self._charged(detect_containers, frame, [model], self.detector, self.rng)
         near = [
             d
             for d in res.detections
@@ -602,10 +634,8 @@ class KittingSkills:
         frame = robot.rgbd(WRIST_CAMERA.name)
         kind = PartKind.PIPE if task.part_kind == "pipe" else PartKind.SUPPORT
         insert = None if c.insert is None else slotted_insert(c.insert.slots, c.insert.pitch_m)
-        seg = charge_compute(
-            self.robot, segment_content, frame, mem.T_world_box, model, kind, insert
-        )
-        res = charge_compute(self.robot, plan_grasps, seg)
+        seg = self._charged(segment_content, frame, mem.T_world_box, model, kind, insert)
+        res = self._charged(plan_grasps, seg)
         grasps = tuple(
             g
             for g in res.grasps
@@ -732,12 +762,12 @@ class KittingSkills:
         other parts the frame is taken as it is (share 0)."""
         if not support:
             frame = robot.rgbd(PTSS_CAMERA.name)
-            return charge_compute(self.robot, self.recognizer.recognize, frame, T_world_tcp), 0.0
+            return self._charged(self.recognizer.recognize, frame, T_world_tcp), 0.0
         waited = 0.0
         while True:
             frame = robot.rgbd(PTSS_CAMERA.name)
             clear = without_occluders(frame, tcp_pixel(frame, T_world_tcp)[1])
-            pred = charge_compute(self.robot, self.recognizer.recognize, clear, T_world_tcp)
+            pred = self._charged(self.recognizer.recognize, clear, T_world_tcp)
             blocked = occluded_share(frame, pred.crop)
             if (
                 blocked <= self.p.max_occluded
@@ -822,8 +852,8 @@ class KittingSkills:
         self.robot.wait(0.2)
         pts = depth_points(self.robot, WRIST_CAMERA.name)
         z_tcp = fk_tip(self.model, self._q(), self.T_world_base())[2, 3] - T_world_slot[2, 3]
-        view = charge_compute(
-            self.robot, look_into_compartment, pts, T_world_slot, KLT_INNER, KLT_FLOOR_BELOW_RIM,
+        view = self._charged(
+            look_into_compartment, pts, T_world_slot, KLT_INNER, KLT_FLOOR_BELOW_RIM,
             z_tcp - FINGER_CLEARANCE_M,
         )  # fmt: skip
         if not view.in_view:

@@ -25,7 +25,6 @@ progress, is checked against the distance field updated from the latest depth fr
 from __future__ import annotations
 
 import enum
-import time
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 
@@ -34,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import CubicSpline
 
+from kittingbot.core.clock import ComputeClock, cpu_clock
 from kittingbot.core.records import JointTrajectory
 from kittingbot.planning.distance_field import DistanceField
 from kittingbot.planning.records import (
@@ -275,7 +275,8 @@ class MonitorConfig:
     allowed for timing and checking the switch once the optimizer is done (a switch that is
     not ready by then is dropped for a stop); ``ssm_stop_hold_s`` the shortest separation stop
     (no flicker between stop and slow when the separation is noisy). ``replan`` the SMTO settings
-    of replanning (a short budget: the arm is moving)."""
+    of replanning (a short budget: the arm is moving). ``clock`` the compute time of a cycle and
+    of a replan is read from (see :mod:`kittingbot.core.clock`)."""
 
     rate_hz: float = 15.0
     plan_latency_s: float = 0.15
@@ -288,6 +289,7 @@ class MonitorConfig:
     replan: SMTOConfig = field(
         default_factory=lambda: SMTOConfig(n_keyframes=12, time_budget_s=0.1, max_iters_phase2=2)
     )
+    clock: ComputeClock = cpu_clock
 
 
 @dataclass(frozen=True)
@@ -370,8 +372,8 @@ def replan(
     """
     if not 0.0 < scale <= 1.0:
         raise ValueError(f"replan needs a speed scale in (0, 1], got {scale}")
-    w0 = time.process_time()
     mc = config if config is not None else MonitorConfig()
+    w0 = mc.clock()
     cfg = mc.replan
     dtc = mc.control_period_s
     tau_d, sig_d = progress.at(t_detect + mc.plan_latency_s)
@@ -399,14 +401,14 @@ def replan(
         problem = replace(problem, initial_guess=guess)
     res = solve(problem, rng)
     if not res.success:
-        return ReplanResult(None, None, res.reason, time.process_time() - w0, res.status.value)
-    t_ready = t_detect + time.process_time() - w0 + mc.switch_slack_s
+        return ReplanResult(None, None, res.reason, mc.clock() - w0, res.status.value)
+    t_ready = t_detect + mc.clock() - w0 + mc.switch_slack_s
     t_r = float(np.ceil(t_ready / dtc - 1e-6) * dtc)
     if at_rest:
         new = time_parametrize(
             res.keyframes, model.v_max, model.a_max, model.joint_names, cfg.timing_per_segment
         )
-        return ReplanResult(new, new, "", time.process_time() - w0, res.status.value, t_r, t_r, 0)
+        return ReplanResult(new, new, "", mc.clock() - w0, res.status.value, t_r, t_r, 0)
     tau_r, sig_r = progress.at(t_r)
     why = "no switch speed gives a valid entry"
     for f in SWITCH_SPEEDS:
@@ -436,8 +438,8 @@ def replan(
         if not rep.ok:
             why = f"the switch fails the check: {rep.reason}"
             continue
-        return ReplanResult(new, cmd, "", time.process_time() - w0, res.status.value, t_r, t_a, f)
-    return ReplanResult(None, None, why, time.process_time() - w0, res.status.value)
+        return ReplanResult(new, cmd, "", mc.clock() - w0, res.status.value, t_r, t_a, f)
+    return ReplanResult(None, None, why, mc.clock() - w0, res.status.value)
 
 
 # --------------------------------------------------------------------------------------------
@@ -590,16 +592,16 @@ class ExecutionMonitor:
         return replace(st, path_blocked=self._blocked) if self._blocked else st
 
     def _step(self, t: float, allowed_scale: float) -> MonitorStep:
-        w0 = time.process_time()
+        w0 = self.cfg.clock()
         self.allowed = float(np.clip(allowed_scale, 0.0, 1.0))
         if self.allowed == 0.0:  # a separation stop lasts at least ssm_stop_hold_s
             self.ssm_stop_until = t + self.cfg.ssm_stop_hold_s
         elif t < self.ssm_stop_until:
             self.allowed = 0.0
         if self.done(t):
-            return MonitorStep(Action.DONE, compute_s=time.process_time() - w0)
+            return MonitorStep(Action.DONE, compute_s=self.cfg.clock() - w0)
         if t < self.hold_until:  # entering a new plan: the arm is still on the previous path
-            return MonitorStep(Action.CONTINUE, "switching", compute_s=time.process_time() - w0)
+            return MonitorStep(Action.CONTINUE, "switching", compute_s=self.cfg.clock() - w0)
         tau, sig = self.progress.at(t)
         rep = self.check_future(t)
         if rep.ok:
@@ -608,18 +610,18 @@ class ExecutionMonitor:
             if self.stopped_for_path or abs(target - self.progress.sigma_target) > 0.05:
                 was_stopped = self.stopped_for_path
                 self.stopped_for_path = False
-                ts = self._grid(t + time.process_time() - w0)
+                ts = self._grid(t + self.cfg.clock() - w0)
                 traj = self._retarget(ts, target)
                 act = Action.RESUME if was_stopped and target > 0 else Action.SLOW
                 if target == 0.0:
                     act = Action.STOP
                 return MonitorStep(
                     act, "path clear" if was_stopped else "separation", traj, ts,
-                    time.process_time() - w0, scale=target,
+                    self.cfg.clock() - w0, scale=target,
                 )  # fmt: skip
             return MonitorStep(
                 Action.CONTINUE,
-                compute_s=time.process_time() - w0,
+                compute_s=self.cfg.clock() - w0,
                 scale=self.progress.sigma_target,
             )
         self._blocked = True
@@ -628,10 +630,10 @@ class ExecutionMonitor:
         moving = sig > 1e-6 or self.progress.sigma_target > 1e-6
         if moving and not self.stopped_for_path and self.allowed == 0.0:
             # stopping for a person anyway: brake, before the predicted collision
-            ts = self._grid(t + time.process_time() - w0)
+            ts = self._grid(t + self.cfg.clock() - w0)
             st = self._brake(ts, tau_hit, f"path blocked during a separation stop: {rep.reason}",
                              t_collision=t_hit)  # fmt: skip
-            return replace(st, compute_s=time.process_time() - w0)
+            return replace(st, compute_s=self.cfg.clock() - w0)
         if moving and not self.stopped_for_path:
             brake_after = 0.5 * sig * ramp_time(self.model, self.nominal, sig)
             tau_free = tau_hit - self.cfg.horizon_margin_s
@@ -641,7 +643,7 @@ class ExecutionMonitor:
                     T_world_root=self.T_world_root, field=self.field, obstacles=self.obstacles,
                     config=self.cfg, tau_limit=tau_free, base=self._problem, scale=self.allowed,
                 )  # fmt: skip
-                late = t + time.process_time() - w0 > res.t_command
+                late = t + self.cfg.clock() - w0 > res.t_command
                 if res.trajectory is not None and res.command is not None and not late:
                     self.nominal = res.trajectory
                     a = self.allowed
@@ -649,34 +651,34 @@ class ExecutionMonitor:
                     self.hold_until = res.t_anchor
                     return MonitorStep(
                         Action.REPLAN, rep.reason, res.command, res.t_command,
-                        time.process_time() - w0, res.wall_s, True, t_hit, a,
+                        self.cfg.clock() - w0, res.wall_s, True, t_hit, a,
                     )  # fmt: skip
                 why = "switch not ready in time" if res.command is not None else res.reason
-                ts = self._grid(t + time.process_time() - w0)
+                ts = self._grid(t + self.cfg.clock() - w0)
                 st = self._brake(ts, tau_hit, f"replanning failed ({why}); {rep.reason}",
                                  replan_s=res.wall_s, t_collision=t_hit)  # fmt: skip
-                return replace(st, compute_s=time.process_time() - w0)
-            ts = self._grid(t + time.process_time() - w0)
+                return replace(st, compute_s=self.cfg.clock() - w0)
+            ts = self._grid(t + self.cfg.clock() - w0)
             st = self._brake(ts, tau_hit, f"collision too close to replan: {rep.reason}",
                              t_collision=t_hit)  # fmt: skip
-            return replace(st, compute_s=time.process_time() - w0)
+            return replace(st, compute_s=self.cfg.clock() - w0)
         # stopped (or stopping) in front of a blocked path
         if np.isnan(self.blocked_since):
             self.blocked_since = t
         if sig > 1e-6:
             return MonitorStep(
-                Action.CONTINUE, "braking", compute_s=time.process_time() - w0, t_collision=t_hit,
+                Action.CONTINUE, "braking", compute_s=self.cfg.clock() - w0, t_collision=t_hit,
                 scale=0.0,
             )  # fmt: skip
         if t - self.blocked_since > self.cfg.max_blocked_s:
             return MonitorStep(
                 Action.FAIL,
                 f"path blocked for {t - self.blocked_since:.1f} s: {rep.reason}",
-                compute_s=time.process_time() - w0,
+                compute_s=self.cfg.clock() - w0,
             )
         if t - self.last_attempt < self.cfg.retry_period_s:
             return MonitorStep(
-                Action.CONTINUE, "waiting", compute_s=time.process_time() - w0, scale=0.0
+                Action.CONTINUE, "waiting", compute_s=self.cfg.clock() - w0, scale=0.0
             )
         self.last_attempt = t
         res = replan(
@@ -687,11 +689,11 @@ class ExecutionMonitor:
         if (
             res.trajectory is None
             or res.command is None
-            or t + time.process_time() - w0 > res.t_command
+            or t + self.cfg.clock() - w0 > res.t_command
         ):
             return MonitorStep(
                 Action.CONTINUE, f"replanning from rest failed: {res.reason or 'too slow'}",
-                compute_s=time.process_time() - w0, replan_s=res.wall_s, scale=0.0,
+                compute_s=self.cfg.clock() - w0, replan_s=res.wall_s, scale=0.0,
             )  # fmt: skip
         self.nominal = res.trajectory
         self.progress = Progress(res.t_command, 0.0, 0.0, 0.0, 0.0)
@@ -699,7 +701,7 @@ class ExecutionMonitor:
         self.blocked_since = float("nan")
         traj = self._retarget(res.t_command, self.allowed)
         return MonitorStep(
-            Action.RESUME, "new plan from rest", traj, res.t_command, time.process_time() - w0,
+            Action.RESUME, "new plan from rest", traj, res.t_command, self.cfg.clock() - w0,
             res.wall_s, True, scale=self.allowed,
         )  # fmt: skip
 
