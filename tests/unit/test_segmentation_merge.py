@@ -157,11 +157,11 @@ def test_merge_follows_a_hose_draped_down_under_an_occluder(
     assert sorted(sorted(g) for g in level) == [[0, 2], [1]]
 
 
-def test_assign_joins_takes_the_cheapest_each_end_once_without_cycles() -> None:
+def test_assign_joins_uses_each_end_once_without_cycles() -> None:
     # pieces 0, 1, 2 (0.1 m each); cost, gap, piece i, its end, piece j, its end
     pairs = [
         (-5.0, 0.05, 0, 1, 1, 0),
-        (-4.0, 0.05, 0, 1, 2, 0),  # end 0.1 is taken by the cheaper join
+        (-4.0, 0.05, 0, 1, 2, 0),  # shares end 0.1 with the first: −5 − 3 beats −4 alone
         (-3.0, 0.05, 1, 1, 2, 0),
         (-2.0, 0.05, 2, 1, 0, 0),  # would close the chain 0-1-2 into a ring
     ]

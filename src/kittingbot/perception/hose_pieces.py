@@ -4,7 +4,7 @@ hose lying across it cuts apart (used by :mod:`kittingbot.perception.segmentatio
 A cluster of hose pixels is fitted segment-wise (:func:`centre_line`, :func:`fit_cylinders`).
 Each piece has up to two ends with outward tangents (:func:`piece_ends`) and height slopes
 (:func:`end_slopes`); a pair of ends of different pieces is scored by :func:`join_costs` (minus the
-log-odds that they are one hose) and the likely joins are taken cheapest first
+log-odds that they are one hose) and the likeliest set of joins is taken
 (:func:`assign_joins`), grouping the pieces into hoses (:func:`merge_occluded`).
 
 Frames: ``box`` is the container frame (rim top centre, x along the length, z up).
@@ -371,34 +371,124 @@ def join_cost(
 Join = tuple[float, float, int, int, int, int]  # cost, gap, piece i, its end, piece j, its end
 
 
-def assign_joins(pairs: list[Join], length: list[float], max_length: float) -> list[Join]:
-    """The joins taken among candidate ``pairs`` (cost < 0 each, from :func:`join_cost`),
-    cheapest first: each end in at most one join, no cycles, no chain of pieces (``length`` m
-    each) and gaps longer than ``max_length`` m. (An exact least-total-cost assignment under
-    the same constraints, by branch and bound, found slightly worse groups on the dev views:
-    the mistakes are in the pairwise costs, not in the order of the decisions.)"""
-    parent = list(range(len(length)))
-    chain = list(length)
+End = tuple[int, int]  # piece, its end
 
-    def root(k: int) -> int:
-        while parent[k] != k:
-            k = parent[k]
+
+class _Chains:
+    """Joins taken so far: union-find of the pieces with each chain's length (visible pieces and
+    gaps, m) at its root, and each joined end's partner end."""
+
+    def __init__(self, length: list[float]) -> None:
+        self.parent = list(range(len(length)))
+        self.chain = list(length)
+        self.partner: dict[End, End] = {}
+
+    def copy(self) -> _Chains:
+        """An independent copy."""
+        out = _Chains([])
+        out.parent, out.chain, out.partner = list(self.parent), list(self.chain), dict(self.partner)
+        return out
+
+    def root(self, k: int) -> int:
+        """The root of piece ``k``'s chain."""
+        while self.parent[k] != k:
+            k = self.parent[k]
         return k
 
-    used: set[tuple[int, int]] = set()
-    out: list[Join] = []
-    for join in sorted(pairs):
+    def fits(
+        self,
+        join: Join,
+        length: list[float],
+        max_length: float,
+        bridge: float,
+        likely: set[frozenset[End]],
+    ) -> bool:
+        """Whether ``join`` can be added (see :func:`assign_joins`)."""
         _, gap, i, ei, j, ej = join
-        ri, rj = root(i), root(j)
-        if ri == rj or (i, ei) in used or (j, ej) in used:
-            continue
-        if chain[ri] + chain[rj] + gap > max_length:
-            continue
-        parent[rj] = ri
-        chain[ri] += chain[rj] + gap
-        used |= {(i, ei), (j, ej)}
-        out.append(join)
-    return out
+        ri, rj = self.root(i), self.root(j)
+        if ri == rj or (i, ei) in self.partner or (j, ej) in self.partner:
+            return False
+        if self.chain[ri] + self.chain[rj] + gap > max_length:
+            return False
+        for (k, ek), far in (((i, ei), (j, ej)), ((j, ej), (i, ei))):
+            near = self.partner.get((k, 1 - ek))
+            if length[k] < bridge and near is not None and frozenset((near, far)) not in likely:
+                return False
+        return True
+
+    def add(self, join: Join) -> None:
+        """Take ``join``."""
+        _, gap, i, ei, j, ej = join
+        ri, rj = self.root(i), self.root(j)
+        self.parent[rj] = ri
+        self.chain[ri] += self.chain[rj] + gap
+        self.partner[(i, ei)], self.partner[(j, ej)] = (j, ej), (i, ei)
+
+
+def assign_joins(
+    pairs: list[Join],
+    length: list[float],
+    max_length: float,
+    bridge: float = 0.0,
+    max_nodes: int = 2000,
+) -> list[Join]:
+    """The set of joins among candidate ``pairs`` (cost < 0 each, from :func:`join_cost`) of
+    least total cost — the likeliest grouping when the joins' log-odds add up — with each end
+    in at most one join, no cycles, no chain of pieces (``length`` m each) and gaps longer
+    than ``max_length`` m, and a piece shorter than ``bridge`` m joined at both ends only where
+    the two ends it bridges are a candidate join themselves (a patch seen between two hoses
+    lying across one hose continues that hose's course: so do 334 of the 335 right pairs of
+    joins through a piece under 6 cm on the dev views, 65 % of the wrong ones).
+
+    Branch and bound over the ends: the free end with the likeliest join either takes one of
+    its joins or stays open; the bound is half the sum over the free ends of their likeliest
+    join to another free end. Starts from the joins taken cheapest first, so a search cut off
+    after ``max_nodes`` nodes returns nothing worse than those. Returned in order of cost.
+    (Taken cheapest first, an end of a short patch can take a join that leaves two likelier
+    ones of its neighbours undone.)"""
+    pairs = sorted(q for q in pairs if q[0] < 0.0)
+    likely = {frozenset(((i, ei), (j, ej))) for _, _, i, ei, j, ej in pairs}
+    greedy = _Chains(length)
+    best: list[int] = []
+    for m, join in enumerate(pairs):
+        if greedy.fits(join, length, max_length, bridge, likely):
+            greedy.add(join)
+            best.append(m)
+    best_cost = sum(pairs[m][0] for m in best)
+    at: dict[End, list[int]] = {}
+    for m, (_, _, i, ei, j, ej) in enumerate(pairs):
+        at.setdefault((i, ei), []).append(m)
+        at.setdefault((j, ej), []).append(m)
+    nodes = 0
+
+    def other(m: int, e: End) -> End:
+        _, _, i, ei, j, ej = pairs[m]
+        return (j, ej) if (i, ei) == e else (i, ei)
+
+    def search(free: frozenset[End], taken: list[int], cost: float, state: _Chains) -> None:
+        nonlocal best_cost, best, nodes
+        nodes += 1
+        if cost < best_cost - 1e-9:
+            best_cost, best = cost, list(taken)
+        bound, pick, pick_cost = 0.0, None, 0.0
+        for e in free:
+            m = next((m for m in at[e] if other(m, e) in free), None)  # at[e] is by cost
+            if m is not None:
+                bound += 0.5 * pairs[m][0]
+                if pairs[m][0] < pick_cost:
+                    pick, pick_cost = e, pairs[m][0]
+        if pick is None or cost + bound >= best_cost - 1e-9 or nodes >= max_nodes:
+            return
+        for m in at[pick]:
+            o = other(m, pick)
+            if o in free and state.fits(pairs[m], length, max_length, bridge, likely):
+                nxt = state.copy()
+                nxt.add(pairs[m])
+                search(free - {pick, o}, [*taken, m], cost + pairs[m][0], nxt)
+        search(free - {pick}, taken, cost, state)
+
+    search(frozenset(at), [], 0.0, _Chains(length))
+    return [pairs[m] for m in sorted(best)]
 
 
 def merge_occluded(
@@ -410,8 +500,10 @@ def merge_occluded(
     """Groups of segment indices that are one hose cut by something lying across it.
 
     Every pair of ends of different pieces gets a :func:`join_cost`; of the joins likelier than
-    not (cost < 0) the cheapest are taken first (:func:`assign_joins`: each end used once, no
-    cycles, the joined length — visible pieces and gaps — at most ``merge_max_length`` hoses).
+    not (cost < 0) the set of least total cost is taken (:func:`assign_joins`: each end used
+    once, no cycles, the joined length — visible pieces and gaps — at most ``merge_max_length``
+    hoses, a piece shorter than ``short_piece`` joined at both ends only between two ends that
+    are a likely join themselves).
     ``ends_of``: per piece its (end point (3,), outward tangent (2,)) pairs
     (:func:`piece_ends`); default the ends of ``lines``. The ends' height slopes come from
     ``lines`` (:func:`end_slopes`).
@@ -443,7 +535,7 @@ def merge_occluded(
                 (i, ei, _, _), (j, ej, _, _) = ends[m], ends[n]
                 pairs.append((float(c), float(gap[m, n]), i, ei, j, ej))
     length = [0.0 if line is None else line.length for line in lines]
-    joins = assign_joins(pairs, length, p.merge_max_length * PIPE.length)
+    joins = assign_joins(pairs, length, p.merge_max_length * PIPE.length, p.short_piece)
     parent = list(range(len(lines)))
 
     def root(k: int) -> int:
