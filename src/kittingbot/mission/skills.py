@@ -137,7 +137,8 @@ class SkillParams:
     task's variant (a second look from the same pose would only resample the noise); a view
     of a support with more than ``max_occluded`` of the crop window in front of the part
     (someone between the PTSS and the gripper) is taken again each second for up to
-    ``occlusion_wait_s`` while it reads unknown.
+    ``occlusion_wait_s`` while it reads unknown. ``planner``: the arm planner's settings (SMTO);
+    ``monitor``: the arm executor's, whose ``clock`` every skill's compute is charged on.
     """
 
     tuck_arm_deg: tuple[float, ...] = (165.0, 0.0, 0.0, -90.0, 0.0, 90.0, 0.0)
