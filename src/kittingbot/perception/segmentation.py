@@ -24,7 +24,9 @@
 4. Every kind: the kept clusters grow back over the content pixels that clustering left out
    (creases, flying pixels at edges, depth dropouts, fragments too small to be a cluster) by a
    breadth-first search that does not cross depth steps (:func:`_grow_kernel`); a segment's
-   mask is that grown region, its points are its cluster's.
+   mask is that grown region, its points are its cluster's. For pipes, content left unreached
+   (a strip of a hose seen between two hoses lying across it, lower than all around it) goes
+   to the one pipe whose hose volume around its centre line holds it (:func:`_claim_leftovers`).
 5. Every segment is checked against the part kind's geometry; segments that do not fit are
    returned as ``UNKNOWN`` and never grasped.
 
@@ -101,12 +103,15 @@ class SegmentationParams:
     ``split_link`` and ``split_concave_tol`` (:func:`_split_wide`). The kept clusters then
     grow back over the content pixels they left out (creases, flying pixels, small
     fragments), up to ``grow_px`` px, each step within ``grow_link`` (:func:`_grow_kernel`);
-    the points of a segment are its cluster's, its mask is the grown region. ``fill_px``:
-    holes (no depth) of a mask up to this radius are closed. ``bin``: centre-line bin length
-    of pipes; ``cylinder_tol``: largest deviation of the centre line from one cylinder piece.
-    ``max_fit_points``: fits use at most about this many points. ``pipe_min_width``: a pipe
-    segment's median visible width is at least this many hose diameters (a hose lying beside
-    a higher one shows a strip). ``top_band``: a part's top
+    the points of a segment are its cluster's, its mask is the grown region. Content that no
+    grown region reached goes, as whole connected pieces of at least ``claim_min_px`` px, to the
+    one pipe whose hose volume around its centre line holds ``claim_share`` of it (radius plus
+    ``claim_tol``; hidden stretches up to ``claim_chord`` bridged: :func:`_claim_leftovers`).
+    ``fill_px``: holes (no depth) of a mask up to this radius are closed. ``bin``: centre-line
+    bin length of pipes; ``cylinder_tol``: largest deviation of the centre line from one
+    cylinder piece. ``max_fit_points``: fits use at most about this many points.
+    ``pipe_min_width``: a pipe segment's median visible width is at least this many hose
+    diameters (a hose lying beside a higher one shows a strip). ``top_band``: a part's top
     height is the median of its points within this of its 95th height percentile (unbiased
     by the axial noise on a flat top). Pieces of one hose cut by a hose lying across it are joined
     (:func:`merge_occluded`, :func:`join_cost`; ``merge_*``, height map of ``occluder_cell``;
@@ -175,6 +180,10 @@ class SegmentationParams:
     end_radius: float = 0.035
     short_min_spread: float = 0.02
     slope_bins: int = 4
+    claim_min_px: int = 20
+    claim_tol: float = 0.012
+    claim_share: float = 0.8
+    claim_chord: float = 0.22
 
 
 @dataclass(frozen=True)
@@ -737,6 +746,98 @@ def _split_wide(
     return n
 
 
+def _bridge_gaps(line: F64, gap: float, longest: float) -> F64:
+    """Centre-line points ``line`` (n, 3) with each stretch longer than ``gap`` (a hidden
+    stretch between joined pieces) and at most ``longest`` between two points that both have a
+    neighbour on their far side bridged by a cubic Hermite curve (xy; z linear) that leaves and
+    enters along the neighbouring pieces' headings (a hose bends smoothly under what covers
+    it), in steps of about ``gap`` / 2; other stretches stay straight."""
+    out = [line[:1]]
+    for i in range(len(line) - 1):
+        p0, p1 = line[i], line[i + 1]
+        L = float(np.hypot(*(p1[:2] - p0[:2])))
+        if gap < L <= longest and 0 < i < len(line) - 2:
+            m0 = line[i] - line[i - 1]
+            m1 = line[i + 2] - line[i + 1]
+            m0 = m0[:2] / max(float(np.hypot(*m0[:2])), 1e-9) * L
+            m1 = m1[:2] / max(float(np.hypot(*m1[:2])), 1e-9) * L
+            t = np.linspace(0.0, 1.0, int(np.ceil(2 * L / gap)) + 1)[1:, None]
+            xy = (
+                (2 * t**3 - 3 * t**2 + 1) * p0[:2]
+                + (t**3 - 2 * t**2 + t) * m0
+                + (-2 * t**3 + 3 * t**2) * p1[:2]
+                + (t**3 - t**2) * m1
+            )
+            out.append(np.column_stack([xy, p0[2] + t[:, 0] * (p1[2] - p0[2])]))
+        else:
+            out.append(line[i + 1 : i + 2])
+    return np.concatenate(out)
+
+
+def _claim_leftovers(
+    P: F32, left: B8, lines: list[CentreLine | None], p: SegmentationParams
+) -> list[NDArray[np.int64]]:
+    """Flat pixel indices that each pipe segment (centre lines ``lines``, box frame; None: not a
+    pipe) takes from the content ``left`` (h, w) that no segment's mask holds: a visible stretch
+    of a hose that no cluster reached (a strip seen between two hoses lying across it, all of
+    it lower than its surroundings, or fragments below ``min_points``). A connected component
+    of at least ``claim_min_px`` pixels goes to the one segment whose hose volume holds at least
+    ``claim_share`` of its points: within a hose radius plus ``claim_tol`` of the centre line
+    across (through the hidden stretches of joined pieces up to ``claim_chord`` long along a
+    smooth curve, :func:`_bridge_gaps`; longer ones are too uncertain), and between the axis
+    and the hose's top plus ``claim_tol`` in height; components that fit none or several stay
+    out."""
+    out: list[NDArray[np.int64]] = [np.zeros(0, np.int64) for _ in lines]
+    n, comp = cv2.connectedComponents(left.astype(np.uint8), connectivity=8)
+    big = np.flatnonzero(np.bincount(comp.reshape(-1), minlength=n)[1:] >= p.claim_min_px)
+    if not len(big):
+        return out
+    lut = np.full(n, -1, np.int32)  # component label → index among the big ones
+    lut[big + 1] = np.arange(len(big), dtype=np.int32)
+    flat = lut[comp.reshape(-1)]
+    pts_all = P.reshape(-1, 3)
+    tol = PIPE.outer_radius + p.claim_tol
+    # per segment: its polyline pieces (start, step) (m, 3) and their xy box, or None
+    pieces: list[tuple[F64, F64, F64, F64] | None] = []
+    for ln in lines:
+        if ln is None or ln.points_box.shape[0] < 2:
+            pieces.append(None)
+            continue
+        pts = _bridge_gaps(ln.points_box, 2 * p.bin, p.claim_chord)
+        a, ab = pts[:-1], np.diff(pts, axis=0)
+        near = np.hypot(ab[:, 0], ab[:, 1]) <= p.claim_chord
+        a, ab = a[near], ab[near]
+        if len(a):
+            ends = np.concatenate([a[:, :2], a[:, :2] + ab[:, :2]])
+            pieces.append((a, ab, ends.min(axis=0) - tol, ends.max(axis=0) + tol))
+        else:
+            pieces.append(None)
+    for idx in _pixels_by_label(flat, len(big)):
+        q = pts_all[idx[:: max(1, len(idx) // 200)]].astype(np.float64)
+        q_lo, q_hi = q[:, :2].min(axis=0), q[:, :2].max(axis=0)
+        owner = -1
+        for k, pc in enumerate(pieces):
+            if pc is None or np.any(q_hi < pc[2]) or np.any(q_lo > pc[3]):
+                continue
+            a, ab = pc[0], pc[1]
+            t = np.einsum("qmi,mi->qm", q[:, None, :2] - a[None, :, :2], ab[:, :2])
+            t = np.clip(t / np.maximum((ab[:, :2] ** 2).sum(axis=1), 1e-12), 0.0, 1.0)
+            foot = a[None] + t[..., None] * ab[None]
+            d = np.hypot(q[:, None, 0] - foot[..., 0], q[:, None, 1] - foot[..., 1])
+            j = np.argmin(d, axis=1)
+            rows = np.arange(len(q))
+            dz = q[:, 2] - foot[rows, j, 2]
+            inside = (d[rows, j] <= tol) & (dz >= 0.0) & (dz <= tol)
+            if inside.mean() >= p.claim_share:
+                if owner >= 0:
+                    owner = -2
+                    break
+                owner = k
+        if owner >= 0:
+            out[owner] = np.concatenate([out[owner], idx])
+    return out
+
+
 def segment_content(
     frame: RGBDFrame,
     T_world_box: F64,
@@ -873,9 +974,16 @@ def segment_content(
             ends_of.append(piece_ends(sg.centre_line, sg.points_box[::step], nk, p))
         merged = merge_occluded([s.centre_line for s in segs], hm, p, ends_of)
         segs = [segs[m[0]] if len(m) == 1 else fit(m) for m in merged]
+    masks = [np.concatenate([mask_px[k] for k in m]) for m in merged]
+    if expected is PartKind.PIPE and segs:
+        held = np.zeros(content.size, np.bool_)
+        for idx in masks:
+            held[idx] = True
+        left = content & ~held.reshape(content.shape)
+        extra = _claim_leftovers(P, left, [s.centre_line for s in segs], p)
+        masks = [np.concatenate([a, b]) for a, b in zip(masks, extra, strict=True)]
     segs = [
-        replace(sg, mask=_mask(np.concatenate([mask_px[k] for k in m]), free, p.fill_px))
-        for sg, m in zip(segs, merged, strict=True)
+        replace(sg, mask=_mask(idx, free, p.fill_px)) for sg, idx in zip(segs, masks, strict=True)
     ]
     parts = [s for s in segs if s.kind is not PartKind.UNKNOWN]
     unknown = [s for s in segs if s.kind is PartKind.UNKNOWN]
