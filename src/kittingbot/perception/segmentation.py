@@ -119,10 +119,12 @@ class SegmentationParams:
     the 3216 candidate joins of 200 dev views — suite seeds 7000… and 11000…, never the benchmark's
     — with the weight of an open hidden stretch raised to −6 by hand, as that is physical evidence
     against the join, and the bias raised by 7 on the precision and recall of dev views (the
-    regression judges each candidate pair alone, the assignment only takes each end's best); a
-    joined chain of pieces and gaps is at most ``merge_max_length`` hoses long) at their ends from
-    :func:`piece_ends` (``short_piece``, ``short_min_spread``, ``end_radius``), with the ends'
-    height slopes over ``slope_bins`` centre-line bins (:func:`end_slopes`). ``pipe_min_length``: a
+    regression judges each candidate pair alone; the joins taken are the set of least total
+    cost, :func:`assign_joins`); a joined chain of pieces and gaps is at most
+    ``merge_max_length`` hoses long) at their ends from :func:`piece_ends` (``short_piece``,
+    ``short_min_spread``, ``end_radius``; a piece shorter than ``short_piece`` joined at both
+    ends bridges only two ends that are a likely join themselves), with the ends' height slopes
+    over ``slope_bins`` centre-line bins (:func:`end_slopes`). ``pipe_min_length``: a
     pipe segment (after joining) whose centre line is shorter is a fragment that cannot be told
     apart from the end of a hose hidden elsewhere, and is returned as ``UNKNOWN``.
     """
