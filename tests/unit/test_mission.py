@@ -21,7 +21,7 @@ from kittingbot.mission import (
     run_mission,
     transition,
 )
-from kittingbot.mission.fsm import TERMINAL, MissionState, start
+from kittingbot.mission.fsm import TERMINAL, MissionState, TaskRecord, start
 
 HAPPY = [
     State.NAVIGATE,
@@ -94,6 +94,21 @@ def test_a_part_lost_on_the_way_to_the_kit_is_picked_again() -> None:
     ms = transition(plan, MissionState(State.PLACE), Outcome.PART_LOST, "closed on nothing")
     assert ms.state is State.OBSERVE_CONTENT and ms.used("grasp") == 1
     assert transition(plan, MissionState(State.PLACE), Outcome.FAILED).state is State.PLACE
+
+
+def test_a_failed_delivery_is_retried_within_the_navigation_budget() -> None:
+    """Regression (mission seed 7): all three parts kitted, then the tuck before the drive home
+    waited out people for the 60 s motion limit, and the whole mission failed at once."""
+    plan = two_tasks()
+    done = (TaskRecord(0, "kitted", ""), TaskRecord(1, "kitted", ""))
+    ms = MissionState(State.DELIVER, 2, (), done)
+    ms = transition(plan, ms, Outcome.FAILED, "tucking the arm: did not finish within 60 s")
+    assert ms.state is State.DELIVER and ms.used("navigation") == 1
+    assert transition(plan, ms, Outcome.OK).state is State.DONE
+    for _ in range(plan.retries.navigation_attempts - 1):
+        ms = transition(plan, ms, Outcome.FAILED, "blocked")
+    assert ms.state is State.FAILED and "deliver: blocked (3 attempts)" in ms.reason
+    assert ms.finished == done  # the parts stay kitted
 
 
 def test_terminal_states_are_never_left() -> None:

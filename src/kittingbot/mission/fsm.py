@@ -3,8 +3,9 @@
 Per task the robot goes NAVIGATE → LOCATE_CONTAINER → OBSERVE_CONTENT → PICK → VERIFY_GRASP →
 RECOGNIZE → PLACE; after the last task DELIVER → DONE. A failed step is retried within its
 budget (re-observe after a lost grasp, a part lost on the way or a wrong variant, replan after a
-blocked path); when
-the budget is spent the task is handed to a worker (collaborative kitting) or the mission fails.
+blocked path); when the budget is spent the task is handed to a worker (collaborative kitting)
+or the mission fails. A failed delivery is retried within the navigation budget, then fails
+the mission (the kit stays with the robot).
 DONE and FAILED are terminal: no event leaves them.
 """
 
@@ -128,12 +129,15 @@ def transition(
     if ms.terminal:
         return ms
     s = ms.state
+    if s is State.DELIVER and outcome is not Outcome.OK:  # retried like a drive, no hand-over
+        used = ms.used("navigation") + 1
+        if used >= _budget(plan, "navigation"):
+            why = f"deliver: {reason or 'failed'} ({used} attempts)"
+            return replace(ms, state=State.FAILED, reason=why)
+        spent = tuple(sorted({**dict(ms.spent), "navigation": used}.items()))
+        return replace(ms, spent=spent, reason=reason)
     if s is State.DELIVER:
-        return (
-            replace(ms, state=State.DONE)
-            if outcome is Outcome.OK
-            else replace(ms, state=State.FAILED, reason=reason or "delivery failed")
-        )
+        return replace(ms, state=State.DONE)
     if outcome is Outcome.OK:
         if s is State.PLACE:
             return _end_task(plan, ms, "kitted", "")
