@@ -77,7 +77,7 @@ def run_suite(
         partial = json_path.with_suffix(".partial.json") if json_path is not None else None
         result = _suite(name)(n, seed, console, jobs=jobs, partial_json=partial, **extra)
     else:
-        result = _suite(name)(n, seed, console)
+        result = _suite(name)(n, seed, console, **extra)
     table = Table(title=f"bench {name} (n = {result.n}, seed = {result.seed})")
     table.add_column("metric")
     table.add_column("value", justify="right")
