@@ -661,3 +661,72 @@ def test_a_pre_grasp_configuration_is_kept_only_if_the_approach_and_lift_track_f
         skills.model, q_limit, PoseGoal(T_pre, accept=test), make_rng(1), T_world_root=T_wb
     )
     assert pb.goal_status.value == "success" and test(pb.q_goal) == ""
+
+
+def test_a_held_part_whose_model_starts_in_collision_goes_straight_up_out_of_it() -> None:
+    """Regression (mission seed 13): the pipe lifted from a deep box still touched the scene
+    with its padded model, every plan to the show pose started in collision, and the task was
+    handed to a worker. Now the arm goes up, 5 cm at a time, while that frees it; with something
+    just above as well, it does not move."""
+    from kittingbot.core.rng import make_rng
+    from kittingbot.execution.fake_robot import FakeRobot
+    from kittingbot.mission.skills import KittingSkills
+    from kittingbot.planning import DistanceField, fk_tip
+
+    def setup(z_offsets: tuple[float, ...]):
+        robot = FakeRobot(q_arm=np.radians([0.0, 40.0, 0.0, -80.0, 0.0, 60.0, 0.0]))
+        skills = KittingSkills(load_scenario("compact"), robot, make_rng(0))
+        T = fk_tip(skills.model, skills._q(), skills.T_world_base())
+        part = skills._held_part()  # nothing picked: the one sphere between the fingers
+        c = T[:3, :3] @ part.spheres_tip[0, :3] + T[:3, 3]
+        fld = DistanceField.around(c - 1.0, c + 1.0, 0.04)
+        g = np.arange(-0.2, 0.2, 0.02)
+        xy = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2) + c[:2]
+        for dz in z_offsets:  # slabs of points below (and above) the held part
+            fld.add_points(np.c_[xy, np.full(len(xy), c[2] + dz)])
+        skills.field = fld
+        return skills, part, T[2, 3]
+
+    skills, part, z0 = setup((-0.06,))
+    assert skills._clearance(skills._q(), part) < 0.0
+    assert skills._escape_up(part) == ""
+    z1 = fk_tip(skills.model, skills._q(), skills.T_world_base())[2, 3]
+    assert z1 - z0 == pytest.approx(0.05, abs=2e-3)  # one step was enough
+    assert skills._clearance(skills._q(), part) >= 0.0
+    skills, part, z0 = setup((-0.06, 0.06))
+    assert skills._escape_up(part).startswith("the clearance does not grow going up")
+    assert fk_tip(skills.model, skills._q(), skills.T_world_base())[2, 3] == pytest.approx(z0)
+
+
+def test_only_a_held_motion_that_starts_in_collision_escapes_before_it_is_planned_again() -> None:
+    from types import SimpleNamespace
+
+    from kittingbot.core.rng import make_rng
+    from kittingbot.execution.fake_robot import FakeRobot
+    from kittingbot.mission.skills import KittingSkills
+    from kittingbot.planning import JointGoal, PlanStatus
+
+    robot = FakeRobot(q_arm=np.radians([0.0, 40.0, 0.0, -80.0, 0.0, 60.0, 0.0]))
+    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0))
+    stuck = SimpleNamespace(
+        status=PlanStatus.START_IN_COLLISION, reason="start in collision", success=False,
+        trajectory=None,
+    )  # fmt: skip
+    other = SimpleNamespace(status=PlanStatus.NO_VALID_SOLUTION, reason="no valid trajectory",
+                            success=False, trajectory=None)  # fmt: skip
+    plans: list[object] = []
+    escapes: list[object] = []
+    skills._plan = lambda goal, part: plans.append(part) or (stuck if len(plans) == 1 else other)  # type: ignore[method-assign]
+    skills._escape_up = lambda part: escapes.append(part) or ""  # type: ignore[method-assign]
+    goal = JointGoal(skills._q())
+    assert skills._move_arm(goal, held=True) == "planning: no valid trajectory"
+    assert len(plans) == 2 and len(escapes) == 1  # went up, then planned again
+    plans.clear()
+    escapes.clear()
+    assert skills._move_arm(goal) == "planning: start in collision"  # nothing held: no escape
+    assert len(plans) == 1 and not escapes
+    plans.clear()
+    skills._escape_up = lambda part: "the clearance does not grow going up (-8 mm)"  # type: ignore[method-assign]
+    why = skills._move_arm(goal, held=True)
+    assert why == "planning: start in collision; going up out of it: the clearance does not " \
+        "grow going up (-8 mm)"  # fmt: skip

@@ -49,7 +49,7 @@ from kittingbot.assets.robot import (
 from kittingbot.config.schema import Scenario
 from kittingbot.core.clock import frozen_clock
 from kittingbot.core.errors import SimulationError
-from kittingbot.core.records import RGBDFrame
+from kittingbot.core.records import JointTrajectory, RGBDFrame
 from kittingbot.core.transforms import invert, rot_z, se2_to_T, transform_points
 from kittingbot.execution.arm_executor import (
     ROBOT_PADDING_M,
@@ -92,9 +92,12 @@ from kittingbot.planning import (
     HeldPart,
     JointGoal,
     Payload,
+    PlanResult,
+    PlanStatus,
     PoseGoal,
     SMTOConfig,
     build_problem,
+    check_trajectory,
     fk_tip,
     remove_robot_points,
     solve,
@@ -137,7 +140,9 @@ class SkillParams:
     task's variant (a second look from the same pose would only resample the noise); a view
     of a support with more than ``max_occluded`` of the crop window in front of the part
     (someone between the PTSS and the gripper) is taken again each second for up to
-    ``occlusion_wait_s`` while it reads unknown. ``planner``: the arm planner's settings (SMTO);
+    ``occlusion_wait_s`` while it reads unknown. ``escape_step``/``escape_max`` (m): a held
+    motion whose start is in collision first goes straight up by these steps while that raises
+    the clearance (at most ``escape_max``). ``planner``: the arm planner's settings (SMTO);
     ``monitor``: the arm executor's, whose ``clock`` every skill's compute is charged on.
     """
 
@@ -166,6 +171,8 @@ class SkillParams:
     show_turns_deg: tuple[float, ...] = (0.0, 45.0, -45.0)
     max_occluded: float = 0.1
     occlusion_wait_s: float = 10.0
+    escape_step: float = 0.05
+    escape_max: float = 0.15
     planner: SMTOConfig = field(default_factory=SMTOConfig)
     monitor: MonitorConfig = field(default_factory=MonitorConfig)
 
@@ -404,23 +411,24 @@ class KittingSkills:
         """Plan (SMTO) and execute (monitored) an arm motion; "" or why it failed. Holding a
         part, the tool stays within ``upright_max_angle`` of straight down (in the plan and in
         every replan of the executor); a motion that starts tilted further first turns the
-        tool upright where it is."""
+        tool upright where it is, and one whose start is in collision first goes straight up out
+        of it (:meth:`_escape_up`)."""
         T_wb = self.T_world_base()
         if held and self._tilt() > self.p.upright_max_angle:
             why = self._move_arm(PoseGoal(self._upright_here()))
             if why:
                 return f"turning the part upright: {why}"
         part = self._held_part() if held else None
-        q0 = self._q()
-        t0 = self.p.monitor.clock()
-        pb = build_problem(
-            self.model, q0, goal, self.rng, T_world_root=T_wb, field=self._scene(),
-            held=part, config=self.p.planner,
-        )  # fmt: skip
-        res = solve(pb, self.rng) if pb.goal_status.value == "success" else None
-        self.robot.wait(self.p.monitor.clock() - t0)
-        if res is None:
-            return f"goal: {pb.goal_reason}"
+        res = self._plan(goal, part)
+        if isinstance(res, str):
+            return res
+        if part is not None and res.status is PlanStatus.START_IN_COLLISION:
+            why = self._escape_up(part)
+            if why:
+                return f"planning: {res.reason}; going up out of it: {why}"
+            res = self._plan(goal, part)
+            if isinstance(res, str):
+                return res
         if not res.success or res.trajectory is None:
             return f"planning: {res.reason}"
         try:
@@ -431,6 +439,52 @@ class KittingSkills:
         except SimulationError as e:  # the controller refused a command
             return f"execution: the arm refused the motion: {e}"
         return "" if ex.success else f"execution: {ex.reason}"
+
+    def _plan(self, goal: JointGoal | PoseGoal, part: HeldPart | None) -> PlanResult | str:
+        """An SMTO plan from the arm's configuration (with the held ``part``), or why its goal
+        failed ("goal: …"); the compute is charged to the robot's clock."""
+        t0 = self.p.monitor.clock()
+        pb = build_problem(
+            self.model, self._q(), goal, self.rng, T_world_root=self.T_world_base(),
+            field=self._scene(), held=part, config=self.p.planner,
+        )  # fmt: skip
+        res = solve(pb, self.rng) if pb.goal_status.value == "success" else None
+        self.robot.wait(self.p.monitor.clock() - t0)
+        return f"goal: {pb.goal_reason}" if res is None else res
+
+    def _clearance(self, q: F64, part: HeldPart) -> float:
+        """Least clearance (m) of the arm and the held ``part`` at ``q`` (rad) to the scene."""
+        pb = build_problem(
+            self.model, q, JointGoal(q), T_world_root=self.T_world_base(), field=self._scene(),
+            held=part, config=self.p.planner,
+        )  # fmt: skip
+        z = np.zeros((1, q.shape[0]))
+        at_q = JointTrajectory(self.model.joint_names, np.zeros(1), q[None], z, z.copy())
+        return check_trajectory(pb, at_q).min_clearance
+
+    def _escape_up(self, part: HeldPart) -> str:
+        """Move straight up, ``escape_step`` at a time and at most ``escape_max``, while that
+        raises the clearance of the held ``part``'s model, until it is clear; "" or why not.
+        (Mission seed 13: a pipe lifted from a deep box, its padded model still touched the
+        scene as sensed before the pick, and every plan from there started in collision.)"""
+        T_wb = self.T_world_base()
+        clear = self._clearance(self._q(), part)
+        for _ in range(round(self.p.escape_max / self.p.escape_step)):
+            if clear >= 0.0:
+                return ""
+            T_up = fk_tip(self.model, self._q(), T_wb)
+            T_up[2, 3] += self.p.escape_step
+            Q, why = self._line(self._q(), T_up)
+            if why:
+                return why
+            nxt = self._clearance(Q[-1], part)
+            if nxt <= clear:
+                return f"the clearance does not grow going up ({clear * 1e3:.0f} mm)"
+            why = self._move_linear(T_up)
+            if why:
+                return why
+            clear = self._clearance(self._q(), part)
+        return "" if clear >= 0.0 else f"still in collision {self.p.escape_max * 1e2:.0f} cm up"
 
     def _held_part(self) -> HeldPart:
         """The part in the gripper as the planner models it (``held_sphere_tip``, a pipe's
