@@ -484,6 +484,9 @@ def test_a_held_pipe_is_modelled_along_its_fitted_cylinders_and_carried_in_over_
             p = transform_points(np.linalg.inv(T_grasp), a + s * (b - a) + off)
             d = np.linalg.norm(p[:, None] - sph[None, :, :3], axis=2) - sph[None, :, 3]
             assert np.all(d.min(axis=1) <= 0.0)
+    slim = skills._held_part(padded=False).spheres_tip  # the same spheres, not grown by the pad
+    np.testing.assert_allclose(slim[1:, :3], sph[1:, :3])
+    assert np.all(slim[1:, 3] < sph[1:, 3] - 0.01)  # √((r + pad)² + (gap/2)²) → √(r² + …)
     # a pipe's held model reaches below the TCP: it is carried in above the kit box's rims
     robot.command_gripper(0.0)
     robot.wait(0.1)
@@ -699,6 +702,7 @@ def test_a_held_part_whose_model_starts_in_collision_goes_straight_up_out_of_it(
 
 
 def test_only_a_held_motion_that_starts_in_collision_escapes_before_it_is_planned_again() -> None:
+    """Going up first; where that does not free it, the held part's model without its pad."""
     from types import SimpleNamespace
 
     from kittingbot.core.rng import make_rng
@@ -725,8 +729,9 @@ def test_only_a_held_motion_that_starts_in_collision_escapes_before_it_is_planne
     escapes.clear()
     assert skills._move_arm(goal) == "planning: start in collision"  # nothing held: no escape
     assert len(plans) == 1 and not escapes
+    # not freed from below (mission seed 9): planned once more with the part's unpadded model
     plans.clear()
-    skills._escape_up = lambda part: "the clearance does not grow going up (-8 mm)"  # type: ignore[method-assign]
-    why = skills._move_arm(goal, held=True)
-    assert why == "planning: start in collision; going up out of it: the clearance does not " \
-        "grow going up (-8 mm)"  # fmt: skip
+    skills._held_part = lambda padded=True: "padded" if padded else "unpadded"  # type: ignore[method-assign,assignment,return-value]
+    skills._escape_up = lambda part: "the clearance does not grow going up (-2 mm)"  # type: ignore[method-assign]
+    assert skills._move_arm(goal, held=True) == "planning: no valid trajectory"
+    assert plans == ["padded", "unpadded"]

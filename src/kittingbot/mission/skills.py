@@ -412,7 +412,8 @@ class KittingSkills:
         part, the tool stays within ``upright_max_angle`` of straight down (in the plan and in
         every replan of the executor); a motion that starts tilted further first turns the
         tool upright where it is, and one whose start is in collision first goes straight up out
-        of it (:meth:`_escape_up`)."""
+        of it (:meth:`_escape_up`), or if that does not free it, is planned with the held part's
+        model not grown by ``held_pad`` (mission seed 9 at 61ebad3: −2 mm, not from below)."""
         T_wb = self.T_world_base()
         if held and self._tilt() > self.p.upright_max_angle:
             why = self._move_arm(PoseGoal(self._upright_here()))
@@ -423,10 +424,11 @@ class KittingSkills:
         if isinstance(res, str):
             return res
         if part is not None and res.status is PlanStatus.START_IN_COLLISION:
-            why = self._escape_up(part)
-            if why:
-                return f"planning: {res.reason}; going up out of it: {why}"
-            res = self._plan(goal, part)
+            if not self._escape_up(part):
+                res = self._plan(goal, part)
+            if not isinstance(res, str) and res.status is PlanStatus.START_IN_COLLISION:
+                part = self._held_part(padded=False)  # within the pad: the model's, not the part's
+                res = self._plan(goal, part)
             if isinstance(res, str):
                 return res
         if not res.success or res.trajectory is None:
@@ -486,12 +488,12 @@ class KittingSkills:
             clear = self._clearance(self._q(), part)
         return "" if clear >= 0.0 else f"still in collision {self.p.escape_max * 1e2:.0f} cm up"
 
-    def _held_part(self) -> HeldPart:
+    def _held_part(self, padded: bool = True) -> HeldPart:
         """The part in the gripper as the planner models it (``held_sphere_tip``, a pipe's
-        spheres along its fitted axis, ``payload_kg``, kept upright within
-        ``upright_max_angle``)."""
+        spheres along its fitted axis — grown by ``held_pad`` if ``padded`` — ``payload_kg``,
+        kept upright within ``upright_max_angle``)."""
         return HeldPart(
-            np.vstack([self.p.held_sphere_tip, self._pipe_spheres_tip()]),
+            np.vstack([self.p.held_sphere_tip, self._pipe_spheres_tip(padded)]),
             Payload.point(self.p.payload_kg),
             _down_axis_constraint(self.p.upright_max_angle),
         )
@@ -508,10 +510,10 @@ class KittingSkills:
             return seen
         return max(seen, SUPPORTS[kind].plate_height - float(z.max() - g.T_world_grasp[2, 3]))
 
-    def _pipe_spheres_tip(self) -> F64:
+    def _pipe_spheres_tip(self, padded: bool = True) -> F64:
         """Spheres (A, 4: x, y, z, r m, tip frame) along the held pipe's cylinders as fitted
-        before the grasp, each grown by ``held_pad`` (none for other parts, or with nothing
-        picked: the one sphere between the fingers holds them)."""
+        before the grasp, each grown by ``held_pad`` if ``padded`` (none for other parts, or
+        with nothing picked: the one sphere between the fingers holds them)."""
         g, part = self.mem.grasp, self.mem.part
         if g is None or part is None or not part.cylinders:
             return np.zeros((0, 4))
@@ -520,7 +522,7 @@ class KittingSkills:
         return spheres_along(
             transform_points(T_tip_world, np.array([c.p0_world for c in cyl])),
             transform_points(T_tip_world, np.array([c.p1_world for c in cyl])),
-            np.array([c.radius + self.p.held_pad for c in cyl]),
+            np.array([c.radius + (self.p.held_pad if padded else 0.0) for c in cyl]),
             self.p.held_spacing,
         )
 
