@@ -455,14 +455,18 @@ class KittingSkills:
         return f"goal: {pb.goal_reason}" if res is None else res
 
     def _clearance(self, q: F64, part: HeldPart) -> float:
-        """Least clearance (m) of the arm and the held ``part`` at ``q`` (rad) to the scene."""
+        """Least clearance (m) of the arm and the held ``part`` at ``q`` (rad) to the scene; the
+        compute is charged to the robot's clock."""
+        t0 = self.p.monitor.clock()
         pb = build_problem(
             self.model, q, JointGoal(q), T_world_root=self.T_world_base(), field=self._scene(),
             held=part, config=self.p.planner,
         )  # fmt: skip
         z = np.zeros((1, q.shape[0]))
         at_q = JointTrajectory(self.model.joint_names, np.zeros(1), q[None], z, z.copy())
-        return check_trajectory(pb, at_q).min_clearance
+        clear = check_trajectory(pb, at_q).min_clearance
+        self.robot.wait(self.p.monitor.clock() - t0)
+        return clear
 
     def _escape_up(self, part: HeldPart) -> str:
         """Move straight up, ``escape_step`` at a time and at most ``escape_max``, while that
