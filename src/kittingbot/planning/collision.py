@@ -15,61 +15,20 @@ import numpy as np
 from numpy.typing import NDArray
 
 from kittingbot.planning.distance_field import DistanceField, field_value
-from kittingbot.planning.robot_model import (
+from kittingbot.planning.kinematics import fk_tip, sphere_centers
+from kittingbot.planning.primitives import (
     PRIM_BOX,
     PRIM_CAPSULE,
     PRIM_CYLINDER,
     PRIM_SPHERE,
     Primitives,
-    RobotModel,
+    primitive_distances,
+    primitive_sdf,
 )
+from kittingbot.planning.robot_model.model import RobotModel
 
 F64 = NDArray[np.float64]
 I64 = NDArray[np.int64]
-
-
-@nb.njit(cache=True)
-def primitive_sdf(kind, T_prim_world, size, x, y, z):  # pragma: no cover
-    """Signed distance (m) from a world point to a primitive given its inverse pose (4, 4)."""
-    px = (
-        T_prim_world[0, 0] * x
-        + T_prim_world[0, 1] * y
-        + T_prim_world[0, 2] * z
-        + T_prim_world[0, 3]
-    )
-    py = (
-        T_prim_world[1, 0] * x
-        + T_prim_world[1, 1] * y
-        + T_prim_world[1, 2] * z
-        + T_prim_world[1, 3]
-    )
-    pz = (
-        T_prim_world[2, 0] * x
-        + T_prim_world[2, 1] * y
-        + T_prim_world[2, 2] * z
-        + T_prim_world[2, 3]
-    )
-    if kind == PRIM_SPHERE:
-        return np.sqrt(px * px + py * py + pz * pz) - size[0]
-    if kind == PRIM_CAPSULE:
-        zc = min(max(pz, -size[1]), size[1])
-        dz = pz - zc
-        return np.sqrt(px * px + py * py + dz * dz) - size[0]
-    if kind == PRIM_BOX:
-        qx = abs(px) - size[0]
-        qy = abs(py) - size[1]
-        qz = abs(pz) - size[2]
-        ox = max(qx, 0.0)
-        oy = max(qy, 0.0)
-        oz = max(qz, 0.0)
-        return np.sqrt(ox * ox + oy * oy + oz * oz) + min(max(qx, max(qy, qz)), 0.0)
-    if kind == PRIM_CYLINDER:
-        dr = np.sqrt(px * px + py * py) - size[0]
-        dz = abs(pz) - size[1]
-        a = max(dr, 0.0)
-        b = max(dz, 0.0)
-        return min(max(dr, dz), 0.0) + np.sqrt(a * a + b * b)
-    return pz  # halfspace: solid below local z = 0
 
 
 @nb.njit(cache=True, fastmath=True)
@@ -400,28 +359,6 @@ def build_scene(
     )
 
 
-@nb.njit(cache=True)
-def _prim_dist_kernel(pkind, pT, psize, pts, out):  # pragma: no cover
-    for m in range(pts.shape[0]):
-        for p in range(pkind.shape[0]):
-            out[m, p] = primitive_sdf(pkind[p], pT[p], psize[p], pts[m, 0], pts[m, 1], pts[m, 2])
-
-
-def primitive_distances(prims: Primitives, points: F64) -> F64:
-    """Signed distances (m, P) in m from points (m, 3) to each primitive (same frame)."""
-    pts = np.ascontiguousarray(np.asarray(points, dtype=np.float64).reshape(-1, 3))
-    T_inv = np.array([np.linalg.inv(T) for T in prims.T_frame_prim]).reshape(-1, 4, 4)
-    out = np.empty((pts.shape[0], len(prims)))
-    _prim_dist_kernel(
-        np.ascontiguousarray(prims.kind, dtype=np.int64),
-        T_inv,
-        np.ascontiguousarray(prims.size),
-        pts,
-        out,
-    )
-    return out
-
-
 def remove_robot_points(
     model: RobotModel,
     q: F64,
@@ -435,8 +372,6 @@ def remove_robot_points(
     m in the tip frame — a held part) or one of its static shapes (base, pole, kit boxes), each
     grown by ``padding`` m. Sensor clouds see the robot; the planner knows it already (spheres
     and analytic shapes), so it must not become an obstacle in the field."""
-    from kittingbot.planning.kinematics import fk_tip, sphere_centers
-
     p = np.asarray(points_world, dtype=np.float64).reshape(-1, 3)
     if p.shape[0] == 0:
         return p.copy()

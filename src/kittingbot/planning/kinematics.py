@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 if TYPE_CHECKING:
-    from kittingbot.planning.robot_model import RobotModel
+    from kittingbot.planning.robot_model.model import RobotModel
 
 F64 = NDArray[np.float64]
 
