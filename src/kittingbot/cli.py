@@ -79,9 +79,19 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
     if args.jobs < 1:
         raise InputError(f"option '--jobs': needs at least 1 process, got {args.jobs}")
+    problem_set = {k: getattr(args, k) for k in ("robot", "srdf", "problems", "root", "tip")}
+    if any(problem_set.values()):
+        if args.suite != "planning" or not (args.robot and args.problems):
+            raise InputError("options '--robot', '--srdf', '--problems', '--root', '--tip' go "
+                             "with 'bench planning --robot URDF --problems DIR'")  # fmt: skip
+        for k in ("robot", "srdf", "problems"):
+            if problem_set[k] is not None and not Path(problem_set[k]).exists():
+                raise InputError(f"option '--{k}': {problem_set[k]} does not exist")
+    else:
+        problem_set = {}
     return run_suite(
         args.suite, n=args.n, seed=args.seed, json_path=args.json, console=console, jobs=args.jobs,
-        replayable=args.replayable,
+        replayable=args.replayable, options=problem_set,
     )  # fmt: skip
 
 
@@ -234,6 +244,22 @@ def build_parser() -> argparse.ArgumentParser:
         "--jobs", type=int, default=1, help="worker processes, for suites that can (replanning)"
     )
     q.add_argument("--replayable", action="store_true", help=REPLAYABLE_HELP + " (mission)")
+    q.add_argument(
+        "--robot",
+        type=Path,
+        default=None,
+        help="planning: any robot's URDF (with --problems: MoveIt problem files)",
+    )
+    q.add_argument("--srdf", type=Path, default=None, help="planning: the robot's SRDF")
+    q.add_argument(
+        "--problems",
+        type=Path,
+        default=None,
+        help="planning: a folder of sceneNNNN.yaml + requestNNNN.yaml (or of such "
+        "folders, one per scene)",
+    )
+    q.add_argument("--root", default=None, help="planning: the arm's root link (default: SRDF)")
+    q.add_argument("--tip", default=None, help="planning: the arm's tip link (default: SRDF)")
     q.set_defaults(func=_cmd_bench)
     return p
 

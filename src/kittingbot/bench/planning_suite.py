@@ -26,6 +26,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
@@ -41,6 +42,7 @@ from kittingbot.assets.robot import (
 )
 from kittingbot.bench.results import SuiteResult, summary
 from kittingbot.config import load_scenario
+from kittingbot.core.errors import InputError
 from kittingbot.core.records import JointTrajectory
 from kittingbot.core.rng import make_rng, spawn
 from kittingbot.core.transforms import T_from_Rt, se2_to_T, transform_points
@@ -495,9 +497,28 @@ def metrics_of(records: list[ProblemRecord]) -> dict[str, float | int]:
     return out
 
 
-def run(n: int | None, seed: int, console: Console) -> SuiteResult:
+def run(
+    n: int | None,
+    seed: int,
+    console: Console,
+    *,
+    robot: Path | None = None,
+    srdf: Path | None = None,
+    problems: Path | None = None,
+    root: str | None = None,
+    tip: str | None = None,
+) -> SuiteResult:
     """``n`` admissible problems (default 150, ≈ 30 scenes: about 5 min on the project's shared
-    2-core VM), generated from ``seed``."""
+    2-core VM), generated from ``seed``; with ``robot`` and ``problems``, the problem-file suite
+    (:mod:`kittingbot.bench.planning_problems`) instead."""
+    if robot is not None or problems is not None:
+        from kittingbot.bench import planning_problems
+
+        if robot is None or problems is None:
+            raise InputError("bench planning on problem files needs --robot and --problems")
+        return planning_problems.run(
+            n, seed, console, robot=robot, problems=problems, srdf=srdf, root=root, tip=tip
+        )
     n = n or 150
     t_start = time.perf_counter()
     world = bench_world(seed)
@@ -520,15 +541,15 @@ def run(n: int | None, seed: int, console: Console) -> SuiteResult:
             break  # the generator rejects nearly everything: report what was measured
         if scene is None:
             continue
-        problems, rej = scene_problems(scene, world, arm, rng_scene)
+        generated, rej = scene_problems(scene, world, arm, rng_scene)
         rejected += [{"scene": scene.index, "kind": k, "reason": r} for k, r in rej]
         scene_s.append(time.perf_counter() - t0)
-        if not problems:
+        if not generated:
             continue
         if not warmed:
-            _warm_up(arm, problems[0][1])
+            _warm_up(arm, generated[0][1])
             warmed = True
-        for kind, pb in problems[: n - len(records)]:
+        for kind, pb in generated[: n - len(records)]:
             runs = tuple(run_planner(p, pb, rng_plan, scene.checker) for p in PLANNERS)
             records.append(ProblemRecord(scene.index, scene.container, kind, runs))
         done = len(records)

@@ -62,17 +62,22 @@ def run_suite(
     console: Console,
     jobs: int = 1,
     replayable: bool = False,
+    options: dict[str, object] | None = None,
 ) -> int:
     """Run suite ``name`` pinned to one core (or its episodes over ``jobs`` processes free to
     use every core, where the suite can; it then writes the result so far to
     ``<json>.partial.json`` as it goes); ``replayable``: episodes their seed alone decides, where
-    the suite can; print the metrics table; write JSON if asked."""
+    the suite can; ``options`` go to the suite's ``run`` (``planning``: ``robot``, ``srdf``,
+    ``problems``, ``root``, ``tip`` run it on a robot and problem files); print the metrics
+    table; write JSON if asked."""
     if jobs > 1 and not takes_jobs(name):
         raise InputError(f"option '--jobs': suite '{name}' runs in one process only")
     if replayable and not takes_replayable(name):
         raise InputError(f"option '--replayable': suite '{name}' has no replayable mode")
     pin_to_one_core()
-    extra = {"replayable": True} if replayable else {}
+    extra: dict[str, object] = {"replayable": True} if replayable else {}
+    if options:
+        extra.update(options)
     if takes_jobs(name):
         partial = json_path.with_suffix(".partial.json") if json_path is not None else None
         result = _suite(name)(n, seed, console, jobs=jobs, partial_json=partial, **extra)

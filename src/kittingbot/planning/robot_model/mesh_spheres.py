@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -100,12 +101,37 @@ def fit_mesh_spheres(
         raise InputError(f"{path}: cannot read the mesh ({e})") from e
     h = hashlib.sha256(data)
     h.update(np.asarray(sc, np.float64).tobytes())
+    return _cached(h, prm, cache_dir, lambda: load_mesh(Path(path), sc))
+
+
+def fit_array_spheres(
+    vertices: F64,
+    faces: np.ndarray,
+    params: MeshSphereParams | None = None,
+    cache_dir: Path | None = None,
+) -> F64:
+    """Spheres (K, 4) covering a mesh given as vertices (V, 3) m and faces (F, 3) (e.g. a
+    scene's mesh object); cached by the arrays' content."""
+    v = np.ascontiguousarray(vertices, np.float64)
+    f = np.ascontiguousarray(faces, np.int64)
+    h = hashlib.sha256(v.tobytes())
+    h.update(f.tobytes())
+    return _cached(h, params or MeshSphereParams(), cache_dir, lambda: (v, f))
+
+
+def _cached(
+    h: hashlib._Hash,
+    prm: MeshSphereParams,
+    cache_dir: Path | None,
+    mesh: Callable[[], tuple[F64, np.ndarray]],
+) -> F64:
+    """The fit of ``mesh()`` under the content hash ``h``: from the cache or fitted and stored."""
     h.update(repr((FIT_VERSION, prm)).encode())
     folder = cache_dir if cache_dir is not None else default_cache_dir()
     cached = folder / f"{h.hexdigest()[:32]}.npy"
     if cached.exists():
         return np.load(cached)
-    v, f = load_mesh(Path(path), sc)
+    v, f = mesh()
     spheres = fit_spheres(v, f, prm)
     try:
         folder.mkdir(parents=True, exist_ok=True)
