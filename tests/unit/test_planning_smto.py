@@ -359,7 +359,8 @@ def test_new_sensor_points_invalidate_a_plan_through_them(arm7):
 
 
 def test_every_cost_component_is_normalized(arm7, wall):
-    from kittingbot.planning.smto import _Evaluator, make_costs
+    from kittingbot.planning.evaluation import Evaluator
+    from kittingbot.planning.smto import make_costs
     from kittingbot.planning.trajectory import spline_operators
 
     cons = EndEffectorConstraint(
@@ -376,7 +377,7 @@ def test_every_cost_component_is_normalized(arm7, wall):
     )
     theta[:, [0, -1]] = Q_A, Q_B
     _, B, _, _ = spline_operators(CFG.n_keyframes, CFG.samples_per_segment)
-    batch = _Evaluator(pb, 2000).rollouts(theta, B, CFG.samples_per_segment)
+    batch = Evaluator(pb, 2000).rollouts(theta, B, CFG.samples_per_segment)
     _, full = make_costs(pb)
     assert {t.name for t in full} == {
         "obstacle",

@@ -118,6 +118,9 @@ class SMTOConfig:
     ``check_step`` rad the joint step of the final dense check; ``validity_margin`` m and
     ``constraint_margin`` (rad or m) the slack the planner asks of interior points.
     ``two_phase=False`` runs a single phase with the full cost (a seam for baselines).
+    After ``fallback_after_restarts`` phase-1 restarts (−1: never), once per plan, a path from
+    RRTConnect with shortcutting (at most ``fallback_time_s``) becomes phase 2's start if its
+    spline is valid; phase 2 then optimizes it like any other.
     """
 
     n_keyframes: int = 16
@@ -142,6 +145,8 @@ class SMTOConfig:
     check_step: float = 0.01
     validity_margin: float = 0.002
     constraint_margin: float = 0.01
+    fallback_after_restarts: int = 2
+    fallback_time_s: float = 1.0
 
     def __post_init__(self) -> None:
         if self.n_keyframes < 4 or self.n_rollouts < 2 or self.samples_per_segment < 1:
@@ -193,7 +198,8 @@ class PlanResult:
     ``min_clearance`` m of the returned keyframes' spline (NaN if not evaluated).
     ``cpu_time_s`` the CPU time of this process during the call (= planning time on one core,
     unaffected by other processes); ``restarts`` the history indices where phase 1 restarted
-    from a new initial trajectory (the cost may rise there).
+    from a new initial trajectory (the cost may rise there); ``sampled_seed`` whether phase 1
+    stalled and a sampling-based path (RRTConnect, shortcut) was tried as phase 2's start.
     """
 
     status: PlanStatus
@@ -210,6 +216,7 @@ class PlanResult:
     q_goal: F64
     cpu_time_s: float = float("nan")
     restarts: tuple[int, ...] = ()
+    sampled_seed: bool = False
 
     @property
     def success(self) -> bool:

@@ -5,7 +5,8 @@ smooth noisy trajectories around the mean, evaluates every transition with the w
 components (each in [0, 1]), and moves the mean by the probability-weighted noise (lower cost →
 higher weight), smoothed. The new mean (or the best rollout) is accepted only if it lowers the
 cost, so accepted iterations never raise it. Phase 1 uses q_o + q_l + q_c until the first valid
-trajectory (restarting through a random via configuration when it stalls); phase 2 the full cost
+trajectory (restarting through a random via configuration when it stalls, and after a few
+restarts trying a sampling-based path as the start of phase 2); phase 2 the full cost
 (+ q_d + q_t) while keeping validity, until no improvement, the iteration or the time budget.
 Validity is checked on the natural cubic spline through the keyframes — the very curve that is
 then timed — densely and with a small margin; the timed trajectory is checked again (and by an
@@ -37,21 +38,15 @@ from kittingbot.planning.costs import (
     ObstacleCost,
     RolloutBatch,
     TorqueCost,
-    constraint_slack,
-    constraint_violation,
-    keyframe_motion,
-    transition_durations,
 )
 from kittingbot.planning.distance_field import DistanceField
-from kittingbot.planning.dynamics import Payload, inertial_params, inverse_dynamics
+from kittingbot.planning.dynamics import Payload, inertial_params
+from kittingbot.planning.evaluation import Evaluator, config_ok, path_check
 from kittingbot.planning.kinematics import (
-    fk_links_kernel,
     fk_tip,
     project_tool_axis,
     solve_ik,
-    spheres_kernel,
     swing_poses,
-    tip_kernel,
     track_poses,
 )
 from kittingbot.planning.records import (
@@ -67,151 +62,10 @@ from kittingbot.planning.records import (
     TrajectoryChecker,
 )
 from kittingbot.planning.robot_model import PRIM_BOX, Primitives, RobotModel
+from kittingbot.planning.sampling import RRTConfig, sampled_keyframes
 from kittingbot.planning.trajectory import densify, spline_operators, time_parametrize
 
 F64 = NDArray[np.float64]
-
-
-# --------------------------------------------------------------------------------------------
-# Evaluation of configurations and rollouts
-# --------------------------------------------------------------------------------------------
-
-
-class _Evaluator:
-    """Batched FK → spheres → clearances (and tip poses) with preallocated buffers."""
-
-    def __init__(self, problem: PlanningProblem, max_configs: int) -> None:
-        self.p = problem
-        self.need_tip = problem.constraint is not None
-        self._alloc(max_configs)
-        self.n = problem.model.dof
-        self.eps = problem.config.safety_distance
-
-    def _alloc(self, M: int) -> None:
-        m, sc = self.p.model, self.p.scene
-        self.cap = M
-        self.Ts = np.empty((M, m.dof + 1, 4, 4))
-        self.centers = np.empty((M, sc.sphere_link.shape[0], 3))
-        self.tips = np.empty((M, 4, 4))
-        self.env = np.empty(M)
-        self.slf = np.empty(M)
-        self.pen = np.empty(M)
-
-    def configs(self, q: F64) -> tuple[F64, F64, F64 | None]:
-        """Clearance (M,), penetration (M,) and tip poses (M, 4, 4) (or None) for q (M, n)."""
-        M = q.shape[0]
-        if self.cap < M:
-            self._alloc(M)
-        m, sc = self.p.model, self.p.scene
-        Ts, C = self.Ts[:M], self.centers[:M]
-        fk_links_kernel(
-            np.ascontiguousarray(q),
-            sc.T_world_root,
-            m.T_prev_link,
-            m.joint_type,
-            m.joint_axis,
-            m.joint_pos,
-            m.q_ref,
-            Ts,
-        )
-        spheres_kernel(Ts, sc.sphere_link, sc.sphere_pos, C)
-        sc.clearances(C, self.eps, (self.env[:M], self.slf[:M], self.pen[:M]))
-        tips = None
-        if self.need_tip:
-            tip_kernel(Ts, m.T_link_tip, self.tips[:M])
-            tips = self.tips[:M].copy()
-        return np.minimum(self.env[:M], self.slf[:M]), self.pen[:M].copy(), tips
-
-    def rollouts(self, theta: F64, B: F64, per_segment: int) -> RolloutBatch:
-        """Evaluate keyframes (K, N, n) on the spline points ``B`` (D, N)."""
-        K, _, n = theta.shape
-        dense = B[None] @ theta  # (K, D, n)
-        clear, pen, tips = self.configs(dense.reshape(-1, n))
-        D = B.shape[0]
-        return RolloutBatch(
-            theta=theta,
-            dense=dense,
-            per_segment=per_segment,
-            clearance=clear.reshape(K, D),
-            penetration=pen.reshape(K, D),
-            T_world_tip=None if tips is None else tips.reshape(K, D, 4, 4),
-            dt=transition_durations(dense, per_segment, self.p.model.v_max),
-            torque_fn=self._torques,
-        )
-
-    def _torques(self, theta: F64, dt: F64) -> F64:
-        m = self.p.model
-        qd, qdd = keyframe_motion(theta, dt, m.a_max)
-        K, N, n = theta.shape
-        tau = inverse_dynamics(
-            m,
-            theta.reshape(-1, n),
-            qd.reshape(-1, n),
-            qdd.reshape(-1, n),
-            gravity_root=self.p.gravity_root,
-            params=self.p.inertia,
-        )
-        return tau.reshape(K, N, n)
-
-
-def _config_ok(problem: PlanningProblem, ev: _Evaluator, q: F64) -> tuple[bool, float, str]:
-    """Whether one configuration is collision-free, inside the limits and meets the constraint."""
-    m = problem.model
-    clear, _, tips = ev.configs(q[None])
-    if not m.within_limits(q):
-        return False, float(clear[0]), "outside the joint limits"
-    if clear[0] < 0:
-        return False, float(clear[0]), f"in collision (clearance {clear[0]:.3f} m)"
-    if problem.constraint is not None and tips is not None:
-        ang, dist = constraint_violation(problem.constraint, tips)
-        if ang[0] > 1e-6 or dist[0] > 1e-6:
-            return (
-                False,
-                float(clear[0]),
-                (
-                    f"outside the path constraint (angle excess "
-                    f"{ang[0]:.3f} rad, box distance {dist[0]:.3f} m)"
-                ),
-            )
-    return True, float(clear[0]), ""
-
-
-def _path_check(
-    problem: PlanningProblem, ev: _Evaluator, q: F64, with_margin: bool = False
-) -> tuple[bool, float, int, str]:
-    """Validity of configurations (M, n) along a path: (ok, min clearance, first bad, reason).
-
-    ``with_margin`` (the planner's own acceptance test) asks the interior points for a sphere
-    clearance of ``config.validity_margin`` m and a constraint slack of
-    ``config.constraint_margin`` (both lowered to what the start and goal have), so that the
-    final, denser check does not fail on what lies between the points checked here.
-    """
-    m, cfg = problem.model, problem.config
-    clear, _, tips = ev.configs(q)
-    slack = (
-        constraint_slack(problem.constraint, tips)
-        if problem.constraint is not None and tips is not None
-        else np.full(len(q), np.inf)
-    )
-    need_c = np.zeros(len(q))
-    need_s = np.full(len(q), -1e-6)
-    if with_margin and len(q) > 2:
-        need_c[1:-1] = max(0.0, min(cfg.validity_margin, clear[0], clear[-1]))
-        need_s[1:-1] = max(0.0, min(cfg.constraint_margin, slack[0], slack[-1]))
-    bad = clear < need_c
-    lim = np.any((q < m.lower - 1e-9) | (q > m.upper + 1e-9), axis=1)
-    cons = slack < need_s
-    allbad = bad | lim | cons
-    if not np.any(allbad):
-        return True, float(clear.min()), -1, ""
-    i = int(np.argmax(allbad))
-    if lim[i]:
-        reason = "joint limit exceeded"
-    elif cons[i]:
-        reason = f"path constraint violated (slack {slack[i]:.4f})"
-    else:
-        reason = f"sphere collision (clearance {clear[i]:.4f} m)"
-    return False, float(clear.min()), i, reason
 
 
 # --------------------------------------------------------------------------------------------
@@ -290,11 +144,11 @@ def build_problem(
                 f"rotation error {ik.rotation_error:.3f} rad)"
             ),
         )
-    ev = _Evaluator(problem, 1)
+    ev = Evaluator(problem, 1)
     last = ""
 
     def goal_ok(q: F64) -> tuple[bool, str]:
-        ok, _, why = _config_ok(problem, ev, q)
+        ok, _, why = config_ok(problem, ev, q)
         if ok and goal.accept is not None:
             why = goal.accept(q)
             ok = not why
@@ -339,7 +193,7 @@ def _best_goal(
         return candidates[0][0].copy(), candidates[0][1]
     cfg = problem.config
     _, B, _, _ = spline_operators(cfg.n_keyframes, cfg.samples_per_segment)
-    ev = _Evaluator(problem, B.shape[0] * len(candidates))
+    ev = Evaluator(problem, B.shape[0] * len(candidates))
     thetas = np.stack([
         th if th is not None else initial_keyframes(replace(problem, q_goal=q))
         for q, th in candidates
@@ -434,6 +288,7 @@ class _Run:
     it1: int = 0
     it2: int = 0
     t_phase1: float = 0.0
+    sampled: bool = False
 
 
 def _result(
@@ -460,6 +315,7 @@ def _result(
         problem.q_goal.copy(),
         clock.cpu(),
         tuple(run.restarts),
+        run.sampled,
     )
 
 
@@ -489,14 +345,14 @@ def initial_keyframes(problem: PlanningProblem, q_via: F64 | None = None) -> F64
 
 
 def _endpoint_failure(
-    problem: PlanningProblem, ev: _Evaluator, clock: _Clock, run: _Run
+    problem: PlanningProblem, ev: Evaluator, clock: _Clock, run: _Run
 ) -> PlanResult | None:
     """A typed failure if the start or the goal configuration is invalid, else None."""
     for name, q, st in (
         ("start", problem.q_start, PlanStatus.START_IN_COLLISION),
         ("goal", problem.q_goal, PlanStatus.GOAL_IN_COLLISION),
     ):
-        ok, _, why = _config_ok(problem, ev, q)
+        ok, _, why = config_ok(problem, ev, q)
         if not ok:
             status = st if "collision" in why else PlanStatus.INVALID_INPUT
             return _result(problem, status, f"the {name} configuration is {why}", clock, run)
@@ -519,7 +375,7 @@ def solve(
     if problem.goal_status is not PlanStatus.SUCCESS:
         return _result(problem, problem.goal_status, problem.goal_reason, clock, run)
     N, K, n = cfg.n_keyframes, cfg.n_rollouts, m.dof
-    ev = _Evaluator(problem, (K + 1) * ((N - 1) * cfg.samples_per_segment + 1))
+    ev = Evaluator(problem, (K + 1) * ((N - 1) * cfg.samples_per_segment + 1))
     if (bad := _endpoint_failure(problem, ev, clock, run)) is not None:
         return bad
     if np.max(np.abs(problem.q_goal - problem.q_start)) < 1e-9:
@@ -536,7 +392,7 @@ def solve(
     spp = cfg.samples_per_segment
 
     def fine_ok(th: F64) -> bool:
-        return _path_check(problem, ev, Bf @ th, with_margin=True)[0]
+        return path_check(problem, ev, Bf @ th, with_margin=True)[0]
 
     def start_phase2(th: F64) -> tuple[_Terms, float]:
         run.t_phase1 = clock.wall()
@@ -615,7 +471,26 @@ def solve(
             else:
                 since_restart += 1
         attempt += phase == 1
-        if phase == 1 and (since_restart >= cfg.restart_after or attempt >= cfg.max_attempt):
+        stalled = since_restart >= cfg.restart_after or attempt >= cfg.max_attempt
+        if (
+            phase == 1
+            and stalled
+            and not run.sampled
+            and 0 <= cfg.fallback_after_restarts <= len(run.restarts)
+        ):
+            run.sampled = True
+            budget = min(cfg.fallback_time_s, cfg.time_budget_s - clock.wall())
+            found = sampled_keyframes(problem, ev, RRTConfig(time_budget_s=budget), budget)
+            if found.keyframes is not None:  # phase 2 from the sampled path's keyframes
+                theta = found.keyframes
+                N = theta.shape[0]
+                _, B, _, _ = spline_operators(N, spp)
+                _, Bf, _, _ = spline_operators(N, cfg.timing_per_segment)
+                L, Msm = _noise_operators(N)
+                phase, is_valid, sigma, stall, ref_cost = 2, True, sigma0.copy(), 0, None
+                terms, cost = start_phase2(theta)
+                stalled = False
+        if phase == 1 and stalled:
             q_via = m.clip(
                 (problem.q_start + problem.q_goal) / 2 + rng.normal(0.0, cfg.restart_std, n) * span
             )
@@ -648,9 +523,9 @@ def check_trajectory(
     """Dense check of a timed trajectory with the planner's spheres, limits and constraint
     (no joint moves more than ``max_step`` rad between checked configurations)."""
     step = problem.config.check_step if max_step is None else max_step
-    ev = _Evaluator(problem, 256)
+    ev = Evaluator(problem, 256)
     ts, qs = densify(trajectory, step)
-    ok, clear, i, why = _path_check(problem, ev, qs)
+    ok, clear, i, why = path_check(problem, ev, qs)
     if not ok:
         return CheckReport(False, f"{why} at t = {ts[i]:.3f} s", float(ts[i]), clear)
     return CheckReport(True, "", float("nan"), clear)
@@ -658,7 +533,7 @@ def check_trajectory(
 
 def _finish(
     problem: PlanningProblem,
-    ev: _Evaluator,
+    ev: Evaluator,
     checker: TrajectoryChecker | None,
     traj: JointTrajectory,
     run: _Run,

@@ -21,14 +21,13 @@ from numpy.typing import NDArray
 
 from kittingbot.planning.costs import ConstraintCost, ObstacleCost
 from kittingbot.planning.costs.base import saturate
+from kittingbot.planning.evaluation import Evaluator, path_check
 from kittingbot.planning.records import PlanningProblem, PlanResult, PlanStatus, TrajectoryChecker
 from kittingbot.planning.smto import (
     _Clock,
     _endpoint_failure,
-    _Evaluator,
     _finish,
     _noise_operators,
-    _path_check,
     _result,
     _Run,
 )
@@ -94,7 +93,7 @@ def solve_stomp(
     if problem.goal_status is not PlanStatus.SUCCESS:
         return _result(problem, problem.goal_status, problem.goal_reason, clock, run)
     N, K, n, spp = cfg.n_timesteps, cfg.n_rollouts, m.dof, cfg.samples_per_segment
-    ev = _Evaluator(problem, (K + 1) * ((N - 1) * spp + 1))
+    ev = Evaluator(problem, (K + 1) * ((N - 1) * spp + 1))
     if (bad := _endpoint_failure(problem, ev, clock, run)) is not None:
         return bad
     theta = np.linspace(problem.q_start, problem.q_goal, N)
@@ -126,7 +125,7 @@ def solve_stomp(
         S_mean, coarse_ok = score(theta[None])
         run.history.append(float(S_mean.sum()))
         run.phases.append(1)
-        if coarse_ok and _path_check(problem, ev, Bf @ theta, with_margin=True)[0]:
+        if coarse_ok and path_check(problem, ev, Bf @ theta, with_margin=True)[0]:
             valid_since = run.it1 if valid_since < 0 else valid_since
             theta_valid = theta
             if run.it1 - valid_since >= cfg.iters_after_valid:
