@@ -110,7 +110,8 @@ class SMTOConfig:
     ``safety_distance`` m (clearance below which q_o > 0), ``limit_buffer`` rad (distance to a
     position limit below which q_l > 0). Phase 1 stops at the first valid trajectory or after
     ``max_iters_phase1``; phase 2 after ``max_iters_phase2`` or ``patience`` iterations without a
-    total relative improvement of ``rel_tol``. ``time_budget_s`` bounds the whole optimization.
+    total relative improvement of ``rel_tol``. ``time_budget_s`` bounds the whole optimization (CPU
+    time of this process: a busy machine gives the same plans, later).
     After ``restart_after`` phase-1 iterations without such an improvement, or ``max_attempt``
     iterations since the last (re)start, the mean restarts via a random via configuration
     (σ ``restart_std`` rad, scaled like the noise). ``timing_per_segment`` grid steps per

@@ -15,6 +15,7 @@ reseed per call: these paths are not reproducible from a seed.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -99,8 +100,9 @@ class SampledPath:
 def sampled_keyframes(
     problem: PlanningProblem, ev: Evaluator, config: RRTConfig, time_s: float
 ) -> SampledPath:
-    """Spline keyframes from start to goal through an RRTConnect path found within ``time_s``
-    (then shortcut for ``config.simplify_budget_s``), valid on the problem's dense check."""
+    """Spline keyframes from start to goal through an RRTConnect path found within ``time_s`` of
+    CPU time (then shortcut for ``config.simplify_budget_s``), valid on the problem's dense
+    check."""
     m, pc = problem.model, problem.config
     n = m.dof
     val = _Validity(problem, ev)
@@ -130,7 +132,10 @@ def sampled_keyframes(
         planner.setRange(config.range)
     planner.setProblemDefinition(pdef)
     planner.setup()
-    status = planner.solve(max(1e-3, time_s))
+    c0 = time.process_time()
+    status = planner.solve(
+        ob.PlannerTerminationCondition(lambda: time.process_time() - c0 > time_s)
+    )
     if not pdef.hasExactSolution():
         return SampledPath(None, f"RRTConnect found no path in {time_s:.3f} s ({status})")
     path = pdef.getSolutionPath()

@@ -415,7 +415,7 @@ def solve(
     stall = since_restart = attempt = 0
     ref_cost: float | None = None  # phase-2 cost at the last significant improvement
     ref1: float | None = None  # the same in phase 1 (restarts)
-    while clock.wall() < cfg.time_budget_s:
+    while clock.cpu() < cfg.time_budget_s:
         if phase == 1 and run.it1 >= cfg.max_iters_phase1:
             break
         if phase == 2 and (run.it2 >= cfg.max_iters_phase2 or stall >= cfg.patience):
@@ -479,7 +479,7 @@ def solve(
             and 0 <= cfg.fallback_after_restarts <= len(run.restarts)
         ):
             run.sampled = True
-            budget = min(cfg.fallback_time_s, cfg.time_budget_s - clock.wall())
+            budget = min(cfg.fallback_time_s, cfg.time_budget_s - clock.cpu())
             found = sampled_keyframes(problem, ev, RRTConfig(time_budget_s=budget), budget)
             if found.keyframes is not None:  # phase 2 from the sampled path's keyframes
                 theta = found.keyframes

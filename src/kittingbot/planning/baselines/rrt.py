@@ -41,7 +41,7 @@ def solve_rrtconnect(
         run.cost = 0.0
         traj = time_parametrize(problem.q_start[None], m.v_max, m.a_max, m.joint_names)
         return _finish(problem, ev, checker, traj, run, clock)
-    found = sampled_keyframes(problem, ev, cfg, cfg.time_budget_s - clock.wall())
+    found = sampled_keyframes(problem, ev, cfg, cfg.time_budget_s - clock.cpu())
     run.cost, run.it1 = found.length, found.refinements
     if found.keyframes is None:
         status = PlanStatus.NO_VALID_SOLUTION if np.isnan(found.length) else PlanStatus.CHECK_FAILED

@@ -45,8 +45,8 @@ class STOMPConfig:
     per-joint noise σ (scaled by the joint's range over 2π, capped at 1, as SMTO's),
     ``sensitivity`` h of the exponentiated weighting, ``smoothness_weight`` of the acceleration
     term against the state cost, ``samples_per_segment`` spline points scored per transition,
-    ``time_budget_s`` the wall-clock budget. Safety distance, validity margins and timing grid
-    come from the problem's :class:`SMTOConfig` (the shared collision model).
+    ``time_budget_s`` the budget in CPU time of this process. Safety distance, validity margins
+    and timing grid come from the problem's :class:`SMTOConfig` (the shared collision model).
     """
 
     n_timesteps: int = 40
@@ -130,7 +130,7 @@ def solve_stomp(
             theta_valid = theta
             if run.it1 - valid_since >= cfg.iters_after_valid:
                 break
-        if clock.wall() >= cfg.time_budget_s or run.it1 >= cfg.max_iterations:
+        if clock.cpu() >= cfg.time_budget_s or run.it1 >= cfg.max_iterations:
             break
         run.it1 += 1
         eps = (L @ rng.standard_normal((K, N - 2, n))) * sigma
