@@ -1,6 +1,8 @@
-"""Independent check of arm trajectories against a robot's true collision geometry (URDF meshes
-and primitives) and a scene's collision objects: exact mesh collision with FCL, link poses from
-MuJoCo's own URDF kinematics — nothing of the planner's sphere model or forward kinematics.
+"""Independent check of arm trajectories on a robot's URDF meshes and a scene's objects.
+
+Exact mesh collision with FCL between the URDF's collision geometry (meshes and primitives) and
+the scene's collision objects, link poses from MuJoCo's own URDF kinematics — nothing of the
+planner's sphere model or forward kinematics.
 
 Self-collision pairs: every pair of links except those the SRDF disables, the problem allows
 (its allowed collision matrix) and, without an SRDF, parent–child links. Configurations are

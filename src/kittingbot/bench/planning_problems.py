@@ -1,5 +1,6 @@
-"""Suite ``planning`` on any robot and problem folder: ``kittingbot bench planning --robot URDF
-[--srdf SRDF] --problems DIR``.
+"""Suite ``planning`` on any robot and problem folder (``--robot URDF --problems DIR``).
+
+``kittingbot bench planning --robot URDF [--srdf SRDF] --problems DIR``.
 
 Problems are MoveIt problem files (:mod:`kittingbot.planning.moveit`; e.g. MotionBenchMaker's),
 one folder per scene (or DIR itself). The arm runs from the root to the tip of the request's

@@ -1,6 +1,8 @@
-"""Batched evaluation of configurations, paths and rollouts on a planning problem: FK, sphere
-centres, clearances (and tip poses), with preallocated buffers; validity of one configuration and
-of a path. Shared by SMTO, its sampling fallback and the baselines."""
+"""Batched evaluation of configurations, paths and rollouts on a planning problem.
+
+FK, sphere centres, clearances (and tip poses) with preallocated buffers; validity of one
+configuration and of a path. Shared by SMTO, its sampling fallback and the baselines.
+"""
 
 from __future__ import annotations
 

@@ -1,5 +1,7 @@
-"""MoveIt problem files: ``moveit_msgs/PlanningScene`` and ``MotionPlanRequest`` YAML as planning
-problems (MotionBenchMaker writes them as ``sceneNNNN.yaml`` / ``requestNNNN.yaml``).
+"""MoveIt problem files (PlanningScene and MotionPlanRequest YAML) as planning problems.
+
+``moveit_msgs/PlanningScene`` and ``moveit_msgs/MotionPlanRequest`` as YAML, e.g.
+MotionBenchMaker's ``sceneNNNN.yaml`` / ``requestNNNN.yaml``.
 
 Collision objects: boxes (dimensions x, y, z), spheres (radius), cylinders (height, radius —
 MoveIt's order) and meshes (vertices and triangles), posed by the object's ``pose`` (if any)

@@ -1,6 +1,7 @@
-"""A valid path by OMPL RRTConnect (``ompl`` from PyPI) with shortcutting on the planner's
-collision model, returned as keyframes of a natural cubic spline that stays valid: the
-RRTConnect baseline's planner and SMTO's fallback when its phase 1 stalls.
+"""A valid path by OMPL RRTConnect with shortcutting, as keyframes of a valid cubic spline.
+
+OMPL (``ompl`` from PyPI) plans on the planner's collision model; the result is the RRTConnect
+baseline's path and SMTO's fallback when its phase 1 stalls.
 
 States are valid when the collision spheres clear the field, the primitives and each other
 (by the validity margin SMTO asks of interior points), the joints are inside their limits and

@@ -1,4 +1,4 @@
-"""Records of the planning robot model: joint limits, analytic primitives and the serial arm.
+"""Records of the planning robot model: joint limits and the serial arm with its spheres.
 
 The chain runs from a root body (e.g. ``base``; its own joints are outside the chain) to a tip
 (a site or a body, e.g. ``tcp``). Links are numbered 0..n: link 0 is what sits between the root
