@@ -26,7 +26,7 @@ from kittingbot.config import (
     parse_scenario,
     schema_reference,
 )
-from kittingbot.config.schema import _models
+from kittingbot.config.schema import models
 from kittingbot.core.errors import InputError
 
 # Line numbers of MINIMAL matter: the tests below assert them.
@@ -148,7 +148,7 @@ def test_minimal_file_gets_the_documented_defaults() -> None:
 
 def test_every_field_is_documented_with_its_default() -> None:
     reference = schema_reference()
-    for model in _models(Scenario):
+    for model in models(Scenario):
         assert model.__doc__, model
         assert f"## {model.__name__}" in reference
         for name, info in model.model_fields.items():
@@ -414,7 +414,7 @@ def test_models_are_frozen() -> None:
     with pytest.raises(ValidationError):
         s.seed = 3  # type: ignore[misc]
     assert all(isinstance(t, tuple) for t in (s.tables, s.containers, s.kit.compartments))
-    for model in _models(Scenario):
+    for model in models(Scenario):
         assert issubclass(model, BaseModel)
         assert model.model_config.get("extra") == "forbid" and model.model_config.get("frozen")
 
