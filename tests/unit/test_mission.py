@@ -163,7 +163,7 @@ def test_compute_is_charged_to_the_robot_clock_on_the_clock_given() -> None:
     t = robot.now()
     charge_compute(robot, frozen_clock, busy, 300_000)
     assert robot.now() == t
-    p = SkillParams().replayable()
+    p = SkillParams().replayable().motion
     assert p.monitor.clock is frozen_clock
     assert p.planner.time_budget_s == p.monitor.replan.time_budget_s == float("inf")
     assert 0 < p.monitor.replan.max_iters_phase1 < p.planner.max_iters_phase1

@@ -10,6 +10,9 @@ import pytest
 from kittingbot.config import load_scenario
 from kittingbot.core.errors import InputError
 from kittingbot.mission.skills import layout_points
+from kittingbot.mission.skills.pick import hang, pick, straight_moves
+from kittingbot.mission.skills.place import place, place_pose
+from kittingbot.mission.skills.recognize import recognize
 from kittingbot.navigation import build_scenario_map
 from kittingbot.planning.robot_model import site_pose
 from kittingbot.planning.robots import kit_slots_in_base
@@ -72,14 +75,14 @@ def test_straight_moves_stay_in_the_joint_limits_when_an_encoder_reads_beyond() 
 
     sc = load_scenario("compact")
     robot = FakeRobot(q_arm=np.radians([10.0, 40.0, 0.0, -80.0, 0.0, 60.0, 0.0]))
-    skills = KittingSkills(sc, robot, make_rng(0))
+    skills = KittingSkills(sc, robot, make_rng(0)).ctx
     m = skills.model
     q = robot.arm_state().position.copy()
     q[6] = m.upper[6] + 2e-4
     robot.hold_arm(q)
     T_goal = fk_tip(m, m.clip(q), skills.T_world_base())
     T_goal[2, 3] -= 0.05
-    assert skills._move_linear(T_goal) == ""
+    assert skills.motion.move_linear(T_goal) == ""
     traj = robot._traj
     assert traj is not None and m.within_limits(traj.positions)
     np.testing.assert_allclose(
@@ -99,10 +102,10 @@ def test_a_straight_move_along_a_joint_limit_is_not_refused() -> None:
     sc = load_scenario("compact")
     q0 = np.array([1.5333, -0.9826, 2.0107, -1.6642, -0.8753, -1.3184, 3.0517])  # a7 near limit
     robot = FakeRobot(q_arm=q0)
-    skills = KittingSkills(sc, robot, make_rng(0))
+    skills = KittingSkills(sc, robot, make_rng(0)).ctx
     T_goal = fk_tip(skills.model, q0, skills.T_world_base())
     T_goal[:3, 3] += [-0.0262, -0.0702, 0.1044]
-    assert skills._move_linear(T_goal) == ""
+    assert skills.motion.move_linear(T_goal) == ""
     traj = robot._traj
     assert traj is not None and skills.model.within_limits(traj.positions)
     T_end = fk_tip(skills.model, traj.positions[-1], skills.T_world_base())
@@ -114,28 +117,32 @@ def test_a_held_motion_that_starts_tilted_first_turns_the_part_upright() -> None
     """Regression: after a replan that did not keep the upright constraint, every held motion
     failed at once (start outside the path constraint) and the part was never placed."""
     from kittingbot.core.rng import make_rng
+    from kittingbot.execution.arm_motion import HeldModel
     from kittingbot.execution.fake_robot import FakeRobot
     from kittingbot.mission.skills import KittingSkills
     from kittingbot.planning import PoseGoal, fk_tip
 
     robot = FakeRobot(q_arm=np.radians([10.0, 40.0, 0.0, -80.0, 0.0, 20.0, 0.0]))
-    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0))
-    assert skills._tilt() > skills.p.upright_max_angle
-    T_up = skills._upright_here()
+    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0)).ctx
+    motion = skills.motion
+    assert motion.tilt() > skills.p.motion.upright_max_angle
+    T_up = motion.upright_here()
     T_now = fk_tip(skills.model, robot.arm_state().position, skills.T_world_base())
     np.testing.assert_allclose(T_up[:3, 3], T_now[:3, 3])
     np.testing.assert_allclose(T_up[:3, 2], [0.0, 0.0, -1.0])
     np.testing.assert_allclose(T_up[:3, :3] @ T_up[:3, :3].T, np.eye(3), atol=1e-12)
     assert np.linalg.det(T_up[:3, :3]) > 0
     calls: list[bool] = []
-    held_move = skills._move_arm
+    held_move = motion.move
 
-    def record(goal: PoseGoal, held: bool = False) -> str:
-        calls.append(held)
-        return "blocked" if not held else held_move(goal, held)
+    def record(goal: PoseGoal, held: HeldModel | None = None) -> str:
+        calls.append(held is not None)
+        return "blocked" if held is None else held_move(goal, held)
 
-    skills._move_arm = record  # type: ignore[method-assign]
-    assert skills._move_arm(PoseGoal(T_up), held=True) == "turning the part upright: blocked"
+    motion.move = record  # type: ignore[method-assign]
+    assert motion.move(PoseGoal(T_up), held=skills.held_model()) == (
+        "turning the part upright: blocked"
+    )
     assert calls == [True, False]
 
 
@@ -155,7 +162,7 @@ def test_a_part_counts_as_kitted_only_when_the_wrist_camera_sees_it_in_the_compa
     a part lost that had slipped into its compartment while lowering, and kitted a second."""
     from types import SimpleNamespace
 
-    import kittingbot.mission.skills as skills_module
+    import kittingbot.mission.skills.place as skills_module
     from kittingbot.assets.robot import GRIPPER
     from kittingbot.core.rng import make_rng
     from kittingbot.core.transforms import transform_points
@@ -166,15 +173,15 @@ def test_a_part_counts_as_kitted_only_when_the_wrist_camera_sees_it_in_the_compa
 
     robot = FakeRobot(q_arm=np.radians([0.0, 30.0, 0.0, -90.0, 0.0, 60.0, 0.0]), held_width=None)
     robot.held_width = held_width
-    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0))
+    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0)).ctx
     skills.mem.task = 0
     skills.mem.T_world_box = np.eye(4)
     skills.mem.grasp = SimpleNamespace(T_world_grasp=np.eye(4), opening=0.05)  # type: ignore[assignment]
     skills.mem.part = SimpleNamespace(  # type: ignore[assignment]
         axes_world=np.eye(3), centroid_world=np.zeros(3), cylinders=()
     )
-    skills._move_arm = lambda goal, held=False: ""  # type: ignore[method-assign]
-    skills._move_linear = lambda T, steps=12: ""  # type: ignore[method-assign]
+    skills.motion.move = lambda goal, held=None: ""  # type: ignore[method-assign]
+    skills.motion.move_linear = lambda T, steps=12: ""  # type: ignore[method-assign]
     robot.command_gripper(0.0)
     robot.wait(0.1)
     T_world_slot = skills.T_world_base() @ skills.T_base_slots[1]
@@ -185,7 +192,7 @@ def test_a_part_counts_as_kitted_only_when_the_wrist_camera_sees_it_in_the_compa
     monkeypatch.setattr(
         skills_module, "depth_points", lambda robot, camera: transform_points(T_world_slot, cloud)
     )
-    res = skills.place(robot, PickTask("es1", "es1_box", 2), MissionState(State.PLACE))
+    res = place(skills, PickTask("es1", "es1_box", 2), MissionState(State.PLACE))
     assert res.outcome.value == outcome
     assert res.reason.startswith(reason)
     # regression (seed 0): opened only as far as the grasp, a support stayed wedged between
@@ -198,7 +205,7 @@ def test_a_failed_straight_retreat_after_the_release_is_planned_instead(monkeypa
     released part again and its planner saw the (absent) part in collision with the kit."""
     from types import SimpleNamespace
 
-    import kittingbot.mission.skills as skills_module
+    import kittingbot.mission.skills.place as skills_module
     from kittingbot.core.rng import make_rng
     from kittingbot.core.transforms import transform_points
     from kittingbot.execution.fake_robot import FakeRobot
@@ -207,7 +214,7 @@ def test_a_failed_straight_retreat_after_the_release_is_planned_instead(monkeypa
     from kittingbot.mission.skills import KittingSkills
 
     robot = FakeRobot(q_arm=np.radians([0.0, 30.0, 0.0, -90.0, 0.0, 60.0, 0.0]), held_width=0.03)
-    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0))
+    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0)).ctx
     skills.mem.task = 0
     skills.mem.T_world_box = np.eye(4)
     skills.mem.grasp = SimpleNamespace(T_world_grasp=np.eye(4), opening=0.05)  # type: ignore[assignment]
@@ -216,8 +223,8 @@ def test_a_failed_straight_retreat_after_the_release_is_planned_instead(monkeypa
     )
     moves: list[bool] = []
 
-    def move_arm(goal, held=False):
-        moves.append(held)
+    def move_arm(goal, held=None):
+        moves.append(held is not None)
         return ""
 
     straight: list[np.ndarray] = []
@@ -226,8 +233,8 @@ def test_a_failed_straight_retreat_after_the_release_is_planned_instead(monkeypa
         straight.append(T)
         return "" if len(straight) == 1 else "the arm refused: leaves the joint ranges"
 
-    skills._move_arm = move_arm  # type: ignore[method-assign]
-    skills._move_linear = move_linear  # type: ignore[method-assign]
+    skills.motion.move = move_arm  # type: ignore[method-assign]
+    skills.motion.move_linear = move_linear  # type: ignore[method-assign]
     robot.command_gripper(0.0)
     robot.wait(0.1)
     T_world_slot = skills.T_world_base() @ skills.T_base_slots[1]
@@ -236,7 +243,7 @@ def test_a_failed_straight_retreat_after_the_release_is_planned_instead(monkeypa
     monkeypatch.setattr(
         skills_module, "depth_points", lambda robot, camera: transform_points(T_world_slot, cloud)
     )
-    res = skills.place(robot, PickTask("es1", "es1_box", 2), MissionState(State.PLACE))
+    res = place(skills, PickTask("es1", "es1_box", 2), MissionState(State.PLACE))
     assert res.outcome.value == "ok"
     assert moves == [True, False]  # carried with the part, retreated without it
     # regression (seed 3): a pipe rests on the rims; from the usual retreat height it lay above
@@ -304,18 +311,18 @@ def _recognize(recognizer: ScriptedRecognizer, task_kind: str = "es1"):
 
     robot = FakeRobot(q_arm=np.radians([0.0, 30.0, 0.0, -90.0, 0.0, 60.0, 0.0]), held_width=0.03)
     recognizer.robot = robot
-    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0), recognizer=recognizer)  # type: ignore[arg-type]
+    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0), recognizer=recognizer).ctx  # type: ignore[arg-type]
     skills.mem.task = 0
     skills.mem.grasp = SimpleNamespace(T_world_grasp=np.eye(4))  # type: ignore[assignment]
 
-    def move_arm(goal, held=False):
-        assert held
+    def move_arm(goal, held=None):
+        assert held is not None
         if hasattr(goal, "q"):
             robot.hold_arm(goal.q)
         return ""
 
-    skills._move_arm = move_arm  # type: ignore[method-assign]
-    res = skills.recognize(robot, PickTask(task_kind, "box", 1), MissionState(State.RECOGNIZE))
+    skills.motion.move = move_arm  # type: ignore[method-assign]
+    res = recognize(skills, PickTask(task_kind, "box", 1), MissionState(State.RECOGNIZE))
     return skills, res
 
 
@@ -356,7 +363,7 @@ def test_recognition_turns_the_part_between_views_and_averages_them(
 def test_the_occluded_share_counts_what_lies_in_front_of_the_part_in_the_crop_window() -> None:
     from types import SimpleNamespace
 
-    from kittingbot.mission.skills import OCCLUDER_M, occluded_share
+    from kittingbot.mission.skills.recognize import OCCLUDER_M, occluded_share
 
     depth = np.full((480, 640), 1.2, np.float32)
     frame = SimpleNamespace(depth=depth)
@@ -388,7 +395,7 @@ def test_a_view_blocked_by_someone_in_front_is_waited_out_not_taken_for_a_wrong_
     unknown (none 1.00 in every view), then the same pick succeeded — each was put back and
     its place skipped; and (seed 5) a pipe whose own near end filled 19 % of the window was
     waited for as if occluded and handed to a worker."""
-    import kittingbot.mission.skills as skills_module
+    import kittingbot.mission.skills.recognize as skills_module
 
     seen: list[float] = []
 
@@ -409,7 +416,7 @@ def test_a_view_blocked_by_someone_in_front_is_waited_out_not_taken_for_a_wrong_
 
 def test_without_occluders_makes_holes_of_what_lies_in_front_of_the_tcp_only() -> None:
     from kittingbot.core.records import CameraInfo, RGBDFrame
-    from kittingbot.mission.skills import OCCLUDER_M, without_occluders
+    from kittingbot.mission.skills.recognize import OCCLUDER_M, without_occluders
 
     depth = np.full((4, 4), 1.2, np.float32)
     depth[0, :2] = 1.2 - OCCLUDER_M - 0.01  # a worker's arm in front
@@ -450,7 +457,7 @@ def test_a_held_pipe_is_modelled_along_its_fitted_cylinders_and_carried_in_over_
     from kittingbot.perception.segmentation import Cylinder
 
     robot = FakeRobot(q_arm=np.radians([0.0, 30.0, 0.0, -90.0, 0.0, 60.0, 0.0]), held_width=0.03)
-    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0))
+    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0)).ctx
     T_grasp = T_from_Rt(rot_x(np.pi), np.array([1.0, 0.5, 0.8]))  # tool axis down
     axis = np.array([[0.81, 0.46, 0.78], [0.95, 0.5, 0.78], [1.05, 0.5, 0.78], [1.19, 0.54, 0.78]])
     pipe = SimpleNamespace(
@@ -467,16 +474,16 @@ def test_a_held_pipe_is_modelled_along_its_fitted_cylinders_and_carried_in_over_
     skills.mem.grasps, skills.mem.parts = (g,), (pipe,)  # type: ignore[assignment]
     moves: list[tuple[np.ndarray, bool]] = []
 
-    def move_arm(goal, held=False):
-        moves.append((goal.T_world_tip, held))
+    def move_arm(goal, held=None):
+        moves.append((goal.T_world_tip, held is not None))
         return ""
 
-    skills._move_arm = move_arm  # type: ignore[method-assign]
-    skills._move_linear = lambda T, steps=12: ""  # type: ignore[method-assign]
+    skills.motion.move = move_arm  # type: ignore[method-assign]
+    skills.motion.move_linear = lambda T, steps=12: ""  # type: ignore[method-assign]
     task = PickTask("pipe", "pipe_box", 3)
-    assert skills.pick(robot, task, MissionState(State.PICK)).outcome.value == "ok"
+    assert pick(skills, task, MissionState(State.PICK)).outcome.value == "ok"
     assert skills.mem.hang == pytest.approx(0.8 - 0.7975)  # to the lowest point seen
-    sph = skills._held_part().spheres_tip
+    sph = skills.held_model().padded.spheres_tip
     np.testing.assert_allclose(sph[0], skills.p.held_sphere_tip)  # between the fingers
     s = np.linspace(0.0, 1.0, 50)[:, None]
     for a, b in itertools.pairwise(axis):  # the hose (axis ± radius) is inside
@@ -484,13 +491,13 @@ def test_a_held_pipe_is_modelled_along_its_fitted_cylinders_and_carried_in_over_
             p = transform_points(np.linalg.inv(T_grasp), a + s * (b - a) + off)
             d = np.linalg.norm(p[:, None] - sph[None, :, :3], axis=2) - sph[None, :, 3]
             assert np.all(d.min(axis=1) <= 0.0)
-    slim = skills._held_part(padded=False).spheres_tip  # the same spheres, not grown by the pad
+    slim = skills.held_model().bare.spheres_tip  # the same spheres, not grown by the pad
     np.testing.assert_allclose(slim[1:, :3], sph[1:, :3])
     assert np.all(slim[1:, 3] < sph[1:, 3] - 0.01)  # √((r + pad)² + (gap/2)²) → √(r² + …)
     # a pipe's held model reaches below the TCP: it is carried in above the kit box's rims
     robot.command_gripper(0.0)
     robot.wait(0.1)
-    skills.place(robot, task, MissionState(State.PLACE))
+    place(skills, task, MissionState(State.PLACE))
     T_above, held = moves[-1]
     T_world_slot = skills.T_world_base() @ skills.T_base_slots[2]
     lowest = T_above[2, 3] - np.max(sph[1:, 2] + sph[1:, 3])
@@ -509,7 +516,7 @@ def test_a_pre_grasp_in_collision_with_the_coarse_scene_is_tried_higher_on_its_l
     from kittingbot.mission.skills import KittingSkills
 
     robot = FakeRobot(q_arm=np.radians([0.0, 30.0, 0.0, -90.0, 0.0, 60.0, 0.0]))
-    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0))
+    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0)).ctx
     T_grasp = T_from_Rt(rot_x(np.pi), np.array([1.0, 0.5, 0.8]))  # tool axis down
     T_pre = T_grasp.copy()
     T_pre[2, 3] += 0.10
@@ -522,20 +529,20 @@ def test_a_pre_grasp_in_collision_with_the_coarse_scene_is_tried_higher_on_its_l
     goals: list[np.ndarray] = []
     lines: list[np.ndarray] = []
 
-    def move_arm(goal, held=False):
+    def move_arm(goal, held=None):
         goals.append(goal.T_world_tip)
         return "goal: all 12 IK solutions are invalid: in collision" if len(goals) == 1 else ""
 
-    skills._move_arm = move_arm  # type: ignore[method-assign]
-    skills._move_linear = lambda T, steps=12: lines.append(T) or ""  # type: ignore[method-assign]
-    assert skills.pick(robot, None, MissionState(State.PICK)).outcome.value == "ok"
+    skills.motion.move = move_arm  # type: ignore[method-assign]
+    skills.motion.move_linear = lambda T, steps=12: lines.append(T) or ""  # type: ignore[method-assign]
+    assert pick(skills, None, MissionState(State.PICK)).outcome.value == "ok"
     assert [G[2, 3] for G in goals] == pytest.approx([0.9, 0.95])  # then 5 cm higher, same line
     np.testing.assert_allclose(goals[1][:2, 3], T_grasp[:2, 3])
     np.testing.assert_allclose(lines[0], T_grasp)  # straight down to the grasp from there
     # a plan that fails for another reason than its goal is not retried higher
     goals.clear()
-    skills._move_arm = lambda goal, held=False: goals.append(goal) or "planning: no solution"  # type: ignore[method-assign]
-    res = skills.pick(robot, None, MissionState(State.PICK))
+    skills.motion.move = lambda goal, held=None: goals.append(goal) or "planning: no solution"  # type: ignore[method-assign]
+    res = pick(skills, None, MissionState(State.PICK))
     assert res.outcome.value == "failed" and len(goals) == 1
 
 
@@ -545,7 +552,6 @@ def test_a_support_hangs_below_the_grasp_by_its_cad_height_not_by_what_the_slot_
     from types import SimpleNamespace
 
     from kittingbot.assets.parts import SUPPORTS
-    from kittingbot.mission.skills import KittingSkills
 
     g = SimpleNamespace(T_world_grasp=np.eye(4))
     g.T_world_grasp[2, 3] = 0.80
@@ -553,11 +559,11 @@ def test_a_support_hangs_below_the_grasp_by_its_cad_height_not_by_what_the_slot_
     top = np.c_[rng.uniform(-0.08, 0.08, (200, 2)), rng.uniform(0.772, 0.812, 200)]  # 4 cm seen
     part = SimpleNamespace(points_world=top)
     H = SUPPORTS["es2"].plate_height
-    hang = KittingSkills._hang(g, part, "es2")  # type: ignore[arg-type]
-    assert hang == pytest.approx(H - (top[:, 2].max() - 0.80))  # the plate's bottom, 8.8 cm
-    assert KittingSkills._hang(g, part, "pipe") == pytest.approx(0.80 - top[:, 2].min())  # type: ignore[arg-type]
+    below = hang(g, part, "es2")  # type: ignore[arg-type]
+    assert below == pytest.approx(H - (top[:, 2].max() - 0.80))  # the plate's bottom, 8.8 cm
+    assert hang(g, part, "pipe") == pytest.approx(0.80 - top[:, 2].min())  # type: ignore[arg-type]
     tall = SimpleNamespace(points_world=np.r_[top, [[0.0, 0.0, 0.60]]])  # seen lower than CAD
-    assert KittingSkills._hang(g, tall, "es2") == pytest.approx(0.20)  # type: ignore[arg-type]
+    assert hang(g, tall, "es2") == pytest.approx(0.20)  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize("half_turns", [0, 1])
@@ -575,7 +581,7 @@ def test_a_part_is_placed_long_side_along_the_compartment_centroid_over_its_cent
     from kittingbot.mission.skills import KittingSkills
 
     robot = FakeRobot(q_arm=np.radians([0.0, 30.0, 0.0, -90.0, 0.0, 60.0, 0.0]))
-    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0))
+    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0)).ctx
     skills.mem.T_world_box = T_from_Rt(rot_z(0.3), np.array([2.0, 1.0, 0.7]))
     T_grasp = T_from_Rt(rot_z(0.3 + np.pi / 2) @ rot_x(np.pi), np.array([2.1, 1.0, 0.8]))
     along_y = skills.mem.T_world_box[:3, :3] @ np.array([0.0, 1.0, 0.0])  # the slot's direction
@@ -586,7 +592,7 @@ def test_a_part_is_placed_long_side_along_the_compartment_centroid_over_its_cent
         centroid_world=centroid,
     )
     T_world_slot = skills.T_world_base() @ skills.T_base_slots[1]
-    T = skills._place_pose(T_world_slot, half_turns, 1.0)
+    T = place_pose(skills, T_world_slot, half_turns, 1.0)
     R_move = T[:3, :3] @ T_grasp[:3, :3].T  # how the part turns from the grasp to the place
     axis_slot = T_world_slot[:3, :3].T @ (R_move @ along_y)
     np.testing.assert_allclose(axis_slot, [1.0 - 2 * half_turns, 0.0, 0.0], atol=1e-9)
@@ -608,7 +614,7 @@ def test_a_lift_with_no_straight_line_ik_lets_go_and_backs_out_of_the_box() -> N
     from kittingbot.mission.skills import KittingSkills
 
     robot = FakeRobot(q_arm=np.radians([0.0, 30.0, 0.0, -90.0, 0.0, 60.0, 0.0]))
-    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0))
+    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0)).ctx
     T_grasp = T_from_Rt(rot_x(np.pi), np.array([1.0, 0.5, 0.8]))
     T_pre, T_lift = T_grasp.copy(), T_grasp.copy()
     T_pre[2, 3] += 0.10
@@ -619,15 +625,15 @@ def test_a_lift_with_no_straight_line_ik_lets_go_and_backs_out_of_the_box() -> N
     part = SimpleNamespace(points_world=np.array([[1.0, 0.5, 0.8]]), cylinders=())
     skills.mem.task = 0
     skills.mem.grasps, skills.mem.parts = (g,), (part,)  # type: ignore[assignment]
-    skills._move_arm = lambda goal, held=False: ""  # type: ignore[method-assign]
+    skills.motion.move = lambda goal, held=None: ""  # type: ignore[method-assign]
     lines: list[np.ndarray] = []
 
     def move_linear(T, steps=12):
         lines.append(T)
         return "no straight-line IK (error 15.5 mm, 0.024 rad)" if T is T_lift else ""
 
-    skills._move_linear = move_linear  # type: ignore[method-assign]
-    res = skills.pick(robot, None, MissionState(State.PICK))
+    skills.motion.move_linear = move_linear  # type: ignore[method-assign]
+    res = pick(skills, None, MissionState(State.PICK))
     assert res.outcome.value == "failed"
     assert res.reason == "lift: no straight-line IK (error 15.5 mm, 0.024 rad), backed out"
     assert [T[2, 3] for T in lines] == pytest.approx([0.8, 1.0, 0.9])  # down, (lift), back up
@@ -649,7 +655,7 @@ def test_a_pre_grasp_configuration_is_kept_only_if_the_approach_and_lift_track_f
     q_limit = np.array([-2.9121, -1.1417, 1.8591, -0.9266, 1.0605, 1.6139, 0.3469])
     q_other = np.array([0.2253, 1.4293, 1.2531, 0.9269, -1.4934, 1.9091, 0.2809])
     robot = FakeRobot(q_arm=q_other)
-    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0))
+    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0)).ctx
     T_wb = skills.T_world_base()
     T_pre = fk_tip(skills.model, q_limit, T_wb)
     np.testing.assert_allclose(fk_tip(skills.model, q_other, T_wb), T_pre, atol=2e-4)
@@ -657,7 +663,7 @@ def test_a_pre_grasp_configuration_is_kept_only_if_the_approach_and_lift_track_f
     T_grasp[2, 3] -= 0.10
     T_lift[2, 3] += 0.10
     g = SimpleNamespace(T_world_grasp=T_grasp, T_world_lift=T_lift)
-    test = skills._straight_moves(g)  # type: ignore[arg-type]
+    test = straight_moves(skills.motion, g)  # type: ignore[arg-type]
     assert test(q_limit).startswith("lift from there: no straight-line IK")
     assert test(q_other) == ""
     pb = build_problem(
@@ -678,27 +684,27 @@ def test_a_held_part_whose_model_starts_in_collision_goes_straight_up_out_of_it(
 
     def setup(z_offsets: tuple[float, ...]):
         robot = FakeRobot(q_arm=np.radians([0.0, 40.0, 0.0, -80.0, 0.0, 60.0, 0.0]))
-        skills = KittingSkills(load_scenario("compact"), robot, make_rng(0))
-        T = fk_tip(skills.model, skills._q(), skills.T_world_base())
-        part = skills._held_part()  # nothing picked: the one sphere between the fingers
+        skills = KittingSkills(load_scenario("compact"), robot, make_rng(0)).ctx
+        T = fk_tip(skills.model, skills.motion.q(), skills.T_world_base())
+        part = skills.held_model().padded  # nothing picked: the one sphere between the fingers
         c = T[:3, :3] @ part.spheres_tip[0, :3] + T[:3, 3]
         fld = DistanceField.around(c - 1.0, c + 1.0, 0.04)
         g = np.arange(-0.2, 0.2, 0.02)
         xy = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2) + c[:2]
         for dz in z_offsets:  # slabs of points below (and above) the held part
             fld.add_points(np.c_[xy, np.full(len(xy), c[2] + dz)])
-        skills.field = fld
+        skills.motion.field = fld
         return skills, part, T[2, 3]
 
     skills, part, z0 = setup((-0.06,))
-    assert skills._clearance(skills._q(), part) < 0.0
-    assert skills._escape_up(part) == ""
-    z1 = fk_tip(skills.model, skills._q(), skills.T_world_base())[2, 3]
+    assert skills.motion.clearance(skills.motion.q(), part) < 0.0
+    assert skills.motion.escape_up(part) == ""
+    z1 = fk_tip(skills.model, skills.motion.q(), skills.T_world_base())[2, 3]
     assert z1 - z0 == pytest.approx(0.05, abs=2e-3)  # one step was enough
-    assert skills._clearance(skills._q(), part) >= 0.0
+    assert skills.motion.clearance(skills.motion.q(), part) >= 0.0
     skills, part, z0 = setup((-0.06, 0.06))
-    assert skills._escape_up(part).startswith("the clearance does not grow going up")
-    assert fk_tip(skills.model, skills._q(), skills.T_world_base())[2, 3] == pytest.approx(z0)
+    assert skills.motion.escape_up(part).startswith("the clearance does not grow going up")
+    assert fk_tip(skills.model, skills.motion.q(), skills.T_world_base())[2, 3] == pytest.approx(z0)
 
 
 def test_only_a_held_motion_that_starts_in_collision_escapes_before_it_is_planned_again() -> None:
@@ -706,12 +712,13 @@ def test_only_a_held_motion_that_starts_in_collision_escapes_before_it_is_planne
     from types import SimpleNamespace
 
     from kittingbot.core.rng import make_rng
+    from kittingbot.execution.arm_motion import HeldModel
     from kittingbot.execution.fake_robot import FakeRobot
     from kittingbot.mission.skills import KittingSkills
     from kittingbot.planning import JointGoal, PlanStatus
 
     robot = FakeRobot(q_arm=np.radians([0.0, 40.0, 0.0, -80.0, 0.0, 60.0, 0.0]))
-    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0))
+    skills = KittingSkills(load_scenario("compact"), robot, make_rng(0)).ctx
     stuck = SimpleNamespace(
         status=PlanStatus.START_IN_COLLISION, reason="start in collision", success=False,
         trajectory=None,
@@ -720,18 +727,20 @@ def test_only_a_held_motion_that_starts_in_collision_escapes_before_it_is_planne
                             success=False, trajectory=None)  # fmt: skip
     plans: list[object] = []
     escapes: list[object] = []
-    skills._plan = lambda goal, part: plans.append(part) or (stuck if len(plans) == 1 else other)  # type: ignore[method-assign]
-    skills._escape_up = lambda part: escapes.append(part) or ""  # type: ignore[method-assign]
-    goal = JointGoal(skills._q())
-    assert skills._move_arm(goal, held=True) == "planning: no valid trajectory"
+    skills.motion.plan = lambda goal, part: (
+        plans.append(part) or (stuck if len(plans) == 1 else other)
+    )  # type: ignore[method-assign]
+    skills.motion.escape_up = lambda part: escapes.append(part) or ""  # type: ignore[method-assign]
+    goal = JointGoal(skills.motion.q())
+    assert skills.motion.move(goal, held=skills.held_model()) == "planning: no valid trajectory"
     assert len(plans) == 2 and len(escapes) == 1  # went up, then planned again
     plans.clear()
     escapes.clear()
-    assert skills._move_arm(goal) == "planning: start in collision"  # nothing held: no escape
+    assert skills.motion.move(goal) == "planning: start in collision"  # nothing held: no escape
     assert len(plans) == 1 and not escapes
     # not freed from below (mission seed 9): planned once more with the part's unpadded model
     plans.clear()
-    skills._held_part = lambda padded=True: "padded" if padded else "unpadded"  # type: ignore[method-assign,assignment,return-value]
-    skills._escape_up = lambda part: "the clearance does not grow going up (-2 mm)"  # type: ignore[method-assign]
-    assert skills._move_arm(goal, held=True) == "planning: no valid trajectory"
+    skills.motion.escape_up = lambda part: "the clearance does not grow going up (-2 mm)"  # type: ignore[method-assign]
+    held = HeldModel("padded", "unpadded")  # type: ignore[arg-type]
+    assert skills.motion.move(goal, held=held) == "planning: no valid trajectory"
     assert plans == ["padded", "unpadded"]
