@@ -43,7 +43,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from kittingbot.demo import run_demo
+    from kittingbot.apps.demo import run_demo
 
     return run_demo(_scenario(args), args.seed, Path(args.out), console, args.replayable)
 
@@ -86,7 +86,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _cmd_map(args: argparse.Namespace) -> int:
-    from kittingbot.sim.mapping_run import run_mapping
+    from kittingbot.apps.mapping_run import run_mapping
 
     seed = args.seed if args.seed is not None else 0
     path = run_mapping(_scenario(args), seed, Path(args.out), console, resolution=args.resolution)
@@ -125,7 +125,7 @@ def _cmd_detect_container(args: argparse.Namespace) -> int:
 
 
 def _cmd_train_recognizer(args: argparse.Namespace) -> int:
-    from kittingbot.bench.recognition_suite import train_recognizer
+    from kittingbot.apps.train_recognizer import train_recognizer
 
     path = train_recognizer(args.samples_per_variant, args.seed, Path(args.out), console)
     console.print(f"weights written to [bold]{path}[/bold]")
@@ -133,7 +133,7 @@ def _cmd_train_recognizer(args: argparse.Namespace) -> int:
 
 
 def _cmd_replan_demo(args: argparse.Namespace) -> int:
-    from kittingbot.replan_demo import run_replan_demo
+    from kittingbot.apps.replan_demo import run_replan_demo
 
     return run_replan_demo(args.seed, Path(args.out), console)
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from kittingbot.apps.twin_mission import MissionOutcome, TwinMission
 from kittingbot.assets.robot import (
     ARM_JOINTS,
     KIT_BOXES,
@@ -25,7 +26,6 @@ from kittingbot.planning.kinematics import solve_ik
 from kittingbot.planning.robots import kit_slots_in_base, kmr_iiwa_arm
 from kittingbot.sim.kit_check import kit_contents, part_truths
 from kittingbot.sim.simulation import Simulation
-from kittingbot.twin_mission import MissionOutcome, TwinMission
 
 pytestmark = pytest.mark.integration
 

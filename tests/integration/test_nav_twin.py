@@ -43,7 +43,7 @@ def test_benchmark_problems_are_seeded_and_valid() -> None:
 
 
 def test_mapping_run_builds_the_showcase_map(tmp_path: Path) -> None:
-    from kittingbot.sim.mapping_run import map_scenario
+    from kittingbot.apps.mapping_run import map_scenario
 
     sc = load_scenario("showcase")
     r = map_scenario(sc, 0, tmp_path, Console(quiet=True))

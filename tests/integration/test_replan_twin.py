@@ -14,8 +14,7 @@ pytest.importorskip("mujoco")
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 
-from kittingbot.assets.robot import ARM_JOINTS
-from kittingbot.bench.replanning_suite import (
+from kittingbot.apps.replan_experiment import (
     BOX_HALF,
     GEOM_CAPSULE,
     MIN_VIEW_M,
@@ -29,6 +28,7 @@ from kittingbot.bench.replanning_suite import (
     run_episode,
     seen_points,
 )
+from kittingbot.assets.robot import ARM_JOINTS
 from kittingbot.core.rng import make_rng, spawn
 from kittingbot.execution.arm_executor import EDGE_JUMP, PIXEL_STRIDE, depth_points
 from kittingbot.perception.depth_filters import drop_flying_pixels

@@ -7,8 +7,9 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 
+from kittingbot.apps.variant_data import CLASSES, RenderJob, render_job
 from kittingbot.assets.parts.cad import SupportSpec, support_mesh
-from kittingbot.bench.recognition_suite import CLASSES, RenderJob, distractor_specs, render_job
+from kittingbot.bench.recognition_suite import distractor_specs
 from kittingbot.core.transforms import invert
 from kittingbot.perception.variants.crop import CropParams, tcp_pixel
 from kittingbot.perception.variants.data import Purpose, view_rng

@@ -6,7 +6,7 @@ import os
 
 import pytest
 
-from kittingbot.bench.parallel import map_in_processes
+from kittingbot.core.parallel import map_in_processes
 
 
 def test_results_keep_the_order_of_the_items_in_one_process_or_several() -> None:

@@ -23,16 +23,16 @@ from pathlib import Path
 
 from rich.console import Console
 
-from kittingbot.bench.parallel import map_in_processes
+from kittingbot.apps.twin_mission import MissionOutcome, TwinMission, Wrapper
 from kittingbot.bench.results import SuiteResult, summary
 from kittingbot.config import load_scenario
+from kittingbot.core.parallel import map_in_processes
 from kittingbot.execution.interface import RobotInterface
 from kittingbot.mission.fsm import MissionState, State
 from kittingbot.mission.plan import PickTask
 from kittingbot.mission.runner import Skill, StepResult
 from kittingbot.mission.skills import SkillParams
 from kittingbot.sim.kit_check import kit_contents
-from kittingbot.twin_mission import MissionOutcome, TwinMission, Wrapper
 
 DEFAULT_N = 3
 

@@ -15,7 +15,7 @@ Parts a supermarket holds that are neither ES1 nor ES2, drawn seeded by :func:`e
 
 numpy, trimesh and manifold3d only; ``sim/variant_renders.py`` grasps and renders them. The
 recognition benchmark's unknown brackets come from another generator, in
-``bench/recognition_suite.py``, that training never uses.
+``bench/recognition_suite.py``, that no training or validation pool uses.
 """
 
 from __future__ import annotations

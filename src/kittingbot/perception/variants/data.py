@@ -1,7 +1,7 @@
 """Datasets of recognizer crops: the record, seeded per-sample generators, shuffled batches.
 
 The renders themselves come from the twin (``kittingbot.sim.variant_renders``, MuJoCo) and are
-assembled by ``kittingbot.bench.recognition_suite``; this module stays numpy-only.
+assembled by ``kittingbot.apps.variant_data``; this module stays numpy-only.
 """
 
 from __future__ import annotations

@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 from rich.console import Console
 
-from kittingbot.bench.replanning_suite import Context, Episode, make_context, run_episode
+from kittingbot.apps.replan_experiment import Context, Episode, make_context, run_episode
 from kittingbot.core.records import RGBDFrame
 from kittingbot.core.rng import make_rng
 from kittingbot.core.transforms import invert, transform_points

@@ -1,4 +1,5 @@
-"""A suite's episodes in worker processes (``kittingbot bench … --jobs J``)."""
+"""Work in spawned worker processes: a function mapped over items in order, and a process let
+run on every core."""
 
 from __future__ import annotations
 

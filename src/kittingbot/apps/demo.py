@@ -17,6 +17,7 @@ import cv2
 from rich.console import Console
 from rich.table import Table
 
+from kittingbot.apps.twin_mission import MissionOutcome, TwinMission, Wrapper
 from kittingbot.config import Scenario
 from kittingbot.execution.interface import RobotInterface
 from kittingbot.mission import PickTask
@@ -25,7 +26,6 @@ from kittingbot.mission.runner import Skill, StepResult
 from kittingbot.mission.skills import SkillParams
 from kittingbot.sim.simulation import Simulation
 from kittingbot.sim.snapshot import hero_image
-from kittingbot.twin_mission import MissionOutcome, TwinMission, Wrapper
 
 
 def _save(sim: Simulation, path: Path) -> None:
