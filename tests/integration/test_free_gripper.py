@@ -8,8 +8,8 @@ import pytest
 from rich.console import Console
 
 from kittingbot.assets.parts.cad import PIPE, SUPPORTS
-from kittingbot.assets.robot import GRIPPER
 from kittingbot.bench import grasp_suite
+from kittingbot.config.robot import load_robot
 from kittingbot.core.records import GripperState
 from kittingbot.core.transforms import T_from_Rt, rot_x, rot_z
 from kittingbot.sim.free_gripper import (
@@ -20,6 +20,8 @@ from kittingbot.sim.free_gripper import (
     pipe_grasp,
     support_grasp,
 )
+
+ROBOT = load_robot()
 
 pytestmark = pytest.mark.integration
 
@@ -37,7 +39,7 @@ def test_build_keeps_the_robot_gripper_names(es1_world: FreeGripperWorld) -> Non
     assert es1_world.settle_report.settled
     assert len(es1_world.parts) == 6
     s = es1_world.gripper_state()
-    assert s.width == pytest.approx(GRIPPER.stroke, abs=1e-6) and not s.commanded_closed
+    assert s.width == pytest.approx(ROBOT.gripper.stroke_m, abs=1e-6) and not s.commanded_closed
 
 
 def test_follows_straight_segments_within_tolerance() -> None:
@@ -91,10 +93,10 @@ def test_grasp_lift_hold_and_drop_a_support() -> None:
     pre[:3, 3] -= 0.1 * g.T_world_tcp[:3, 2]
     w.move_tcp_to(pre, speed=0.3, pos_tol=0.01)
     assert w.move_tcp_to(g.T_world_tcp, speed=0.05, pos_tol=0.005).reached
-    fb = w.close(GRIPPER.max_force)
+    fb = w.close(ROBOT.gripper.max_force_n)
     assert fb.status is GripStatus.HELD
     assert fb.width == pytest.approx(g.width, abs=0.0015)  # pads on the plate back and flange edge
-    assert fb.force == pytest.approx(GRIPPER.max_force, rel=0.05)
+    assert fb.force == pytest.approx(ROBOT.gripper.max_force_n, rel=0.05)
     assert w.holds(part)
     z0 = w.T_world_body(part.body)[2, 3]
     up = w.T_world_tcp_target()

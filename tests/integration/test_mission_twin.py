@@ -6,14 +6,8 @@ import numpy as np
 import pytest
 
 from kittingbot.apps.twin_mission import MissionOutcome, TwinMission
-from kittingbot.assets.robot import (
-    ARM_JOINTS,
-    KIT_BOXES,
-    KLT_FLOOR_BELOW_RIM,
-    KLT_INNER,
-    WRIST_CAMERA,
-)
 from kittingbot.config import apply_overrides, load_scenario
+from kittingbot.config.robot import load_robot
 from kittingbot.core.rng import make_rng
 from kittingbot.core.transforms import se2_to_T
 from kittingbot.execution.arm_executor import depth_points
@@ -23,9 +17,11 @@ from kittingbot.mission.runner import Skill
 from kittingbot.mission.skills import FINGER_CLEARANCE_M, SkillParams
 from kittingbot.perception.kit_compartment import look_into_compartment
 from kittingbot.planning.kinematics import solve_ik
-from kittingbot.planning.robots import kit_slots_in_base, kmr_iiwa_arm
+from kittingbot.planning.robots import arm_model, kit_slots_in_base
 from kittingbot.sim.kit_check import kit_contents, part_truths
 from kittingbot.sim.simulation import Simulation
+
+ROBOT = load_robot()
 
 pytestmark = pytest.mark.integration
 
@@ -33,7 +29,7 @@ pytestmark = pytest.mark.integration
 def test_kit_slots_from_the_description_match_the_twin(showcase_world) -> None:
     sim = Simulation(showcase_world, seed=0)
     try:
-        for k, T in enumerate(kit_slots_in_base(), start=1):
+        for k, T in enumerate(kit_slots_in_base(load_robot()), start=1):
             np.testing.assert_allclose(T, sim.T_base_site(f"kit_slot_{k}"), atol=1e-9)
     finally:
         sim.close()
@@ -44,7 +40,7 @@ def test_kit_contents_sees_a_part_dropped_into_a_compartment(showcase_world) -> 
     try:
         assert kit_contents(sim, showcase_world) == {1: (), 2: (), 3: ()}
         body = showcase_world.container("es1_box").part_bodies[0]
-        _drop_into_compartment(sim, body, KIT_BOXES[1])
+        _drop_into_compartment(sim, body, ROBOT.kit.boxes[1])
         assert kit_contents(sim, showcase_world) == {1: (), 2: ("es1",), 3: ()}
         moved = [t for t in part_truths(sim, showcase_world) if t.body == body]
         assert moved[0].kit_slot == 2
@@ -66,26 +62,28 @@ def test_the_wrist_camera_tells_a_kitted_part_from_an_empty_compartment(showcase
     sim = Simulation(showcase_world, seed=0)
     try:
         robot = SimRobot(sim)
-        model = kmr_iiwa_arm()
+        model = arm_model(load_robot())
         T_wb = se2_to_T(*robot.base_pose_estimate())
-        T_world_slot = T_wb @ kit_slots_in_base()[1]
+        T_world_slot = T_wb @ kit_slots_in_base(load_robot())[1]
         T_tcp = T_world_slot.copy()
         T_tcp[:3, :3] = T_world_slot[:3, :3] @ np.diag([1.0, -1.0, -1.0])  # tool down
         T_tcp[2, 3] += 0.08 + 0.02 + 0.12  # hang + clearance + retreat
         ik = solve_ik(model, T_tcp, make_rng(0), T_world_root=T_wb)
         assert ik.success
-        sim.teleport_joints(ARM_JOINTS, ik.q)
+        sim.teleport_joints(ROBOT.arm.joint_names, ik.q)
         sim.step(0.3)
 
         def look():
-            pts = depth_points(robot, WRIST_CAMERA.name)
+            pts = depth_points(robot, ROBOT.wrist_camera.name)
             ceiling = T_tcp[2, 3] - T_world_slot[2, 3] - FINGER_CLEARANCE_M
-            return look_into_compartment(pts, T_world_slot, KLT_INNER, KLT_FLOOR_BELOW_RIM, ceiling)
+            return look_into_compartment(
+                pts, T_world_slot, ROBOT.kit.inner_m, ROBOT.kit.floor_below_rim_m, ceiling
+            )
 
         empty = look()
         assert empty.in_view and not empty.occupied
         body = showcase_world.container("es1_box").part_bodies[0]
-        _drop_into_compartment(sim, body, KIT_BOXES[1])
+        _drop_into_compartment(sim, body, ROBOT.kit.boxes[1])
         assert kit_contents(sim, showcase_world)[2] == ("es1",)
         full = look()
         assert full.occupied and full.content > 10 * empty.content + 400  # seen: 1589 vs 0

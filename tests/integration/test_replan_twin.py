@@ -28,7 +28,7 @@ from kittingbot.apps.replan_experiment import (
     run_episode,
     seen_points,
 )
-from kittingbot.assets.robot import ARM_JOINTS
+from kittingbot.config.robot import load_robot
 from kittingbot.core.rng import make_rng, spawn
 from kittingbot.execution.arm_executor import EDGE_JUMP, PIXEL_STRIDE, depth_points
 from kittingbot.perception.depth_filters import drop_flying_pixels
@@ -36,6 +36,8 @@ from kittingbot.planning.kinematics import sphere_centers
 from kittingbot.sim.obstacles import Obstacle
 
 pytestmark = pytest.mark.integration
+
+ROBOT = load_robot()
 
 WARMUP_STREAM = (1 << 30) + 1
 """Random stream of the throwaway warm-up episode (the suite's episodes use 0 … n − 1)."""
@@ -98,7 +100,7 @@ def test_seen_points_matches_the_rendered_camera(ctx):
     import mujoco
 
     m, d = sim.model, sim.data
-    adr = [int(m.joint(j).qposadr[0]) for j in ARM_JOINTS]
+    adr = [int(m.joint(j).qposadr[0]) for j in ROBOT.arm.joint_names]
     k = int(m.body_mocapid[m.body("obstacle_box").id])
     counts = []
     for qa in (q, away):

@@ -13,27 +13,37 @@ import mujoco
 import numpy as np
 import pytest
 
-from kittingbot.assets import robot as rb
+from kittingbot.config.robot import CameraSpec, load_robot
 from kittingbot.core.transforms import rot_x, rot_z
+from kittingbot.sensors.laser import laser_model
 
 pytestmark = pytest.mark.integration
 
-MOUNT = np.array(rb.ARM_MOUNT_IN_BASE)
+ROBOT = load_robot()
+SCANNER = laser_model(ROBOT.lasers.model)
+MOUNT = np.array(ROBOT.arm.mount_in_base_m)
+IIWA14_BASE_TO_A2, IIWA14_A2_TO_A4, IIWA14_A4_TO_A6, IIWA14_A6_TO_FLANGE = (
+    0.360,
+    0.420,
+    0.400,
+    0.126,
+)
+"""Kinematics of the iiwa 14 R820 in m (its datasheet, REFERENCE.md)."""
 
 
 @pytest.fixture(scope="module")
 def model() -> mujoco.MjModel:
-    return mujoco.MjModel.from_xml_path(str(rb.ROBOT_XML))
+    return mujoco.MjModel.from_xml_path(str(ROBOT.model_path))
 
 
 def _set_arm(m: mujoco.MjModel, d: mujoco.MjData, q: np.ndarray) -> None:
-    for name, qi in zip(rb.ARM_JOINTS, q, strict=True):
+    for name, qi in zip(ROBOT.arm.joint_names, q, strict=True):
         d.qpos[m.joint(name).qposadr[0]] = qi
         d.ctrl[m.actuator(name.replace("joint", "act")).id] = qi
 
 
 def _arm_q(m: mujoco.MjModel, d: mujoco.MjData) -> np.ndarray:
-    return np.array([d.qpos[m.joint(n).qposadr[0]] for n in rb.ARM_JOINTS])
+    return np.array([d.qpos[m.joint(n).qposadr[0]] for n in ROBOT.arm.joint_names])
 
 
 def test_model_compiles_with_the_contract_options(model: mujoco.MjModel) -> None:
@@ -41,9 +51,9 @@ def test_model_compiles_with_the_contract_options(model: mujoco.MjModel) -> None
     assert model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     assert model.nq == 14  # 3 base + 7 arm + 2 fingers + 2 PTU
     assert math.isclose(
-        float(model.body_subtreemass[model.body("base").id]), rb.ROBOT_MASS, abs_tol=0.1
+        float(model.body_subtreemass[model.body("base").id]), ROBOT.base.mass_kg, abs_tol=0.1
     )
-    arm_mass = sum(float(model.body_mass[model.body(b).id]) for b in rb.ARM_BODIES)
+    arm_mass = sum(float(model.body_mass[model.body(b).id]) for b in ROBOT.arm.bodies)
     assert 28.0 < arm_mass < 32.0  # datasheet: about 30 kg
     d = mujoco.MjData(model)
     mujoco.mj_forward(model, d)
@@ -51,8 +61,8 @@ def test_model_compiles_with_the_contract_options(model: mujoco.MjModel) -> None
 
 
 def test_arm_ranges_torques_and_actuators_equal_the_datasheet(model: mujoco.MjModel) -> None:
-    lim = rb.ARM_LIMITS
-    for k, (jn, an) in enumerate(zip(rb.ARM_JOINTS, rb.ARM_ACTUATORS, strict=True)):
+    lim = ROBOT.arm
+    for k, (jn, an) in enumerate(zip(ROBOT.arm.joint_names, ROBOT.arm.actuators, strict=True)):
         j, a = model.joint(jn), model.actuator(an)
         np.testing.assert_allclose(j.range, [lim.lower[k], lim.upper[k]], atol=1e-12)
         np.testing.assert_allclose(
@@ -62,30 +72,32 @@ def test_arm_ranges_torques_and_actuators_equal_the_datasheet(model: mujoco.MjMo
         np.testing.assert_allclose(a.ctrlrange, j.range)
         assert a.trnid[0] == j.id
         assert model.body_gravcomp[j.bodyid[0]] == 1.0
-    g = model.actuator(rb.GRIPPER_ACTUATOR)
-    np.testing.assert_allclose(g.ctrlrange, [0.0, rb.GRIPPER.stroke])
-    np.testing.assert_allclose(g.forcerange, [-rb.GRIPPER.max_force, rb.GRIPPER.max_force])
-    for k, name in enumerate(rb.PTU_JOINTS):
+    g = model.actuator(ROBOT.gripper.actuator)
+    np.testing.assert_allclose(g.ctrlrange, [0.0, ROBOT.gripper.stroke_m])
+    np.testing.assert_allclose(
+        g.forcerange, [-ROBOT.gripper.max_force_n, ROBOT.gripper.max_force_n]
+    )
+    for k, name in enumerate(ROBOT.ptu.joints):
         np.testing.assert_allclose(
-            model.joint(name).range, [rb.PTU_LIMITS.lower[k], rb.PTU_LIMITS.upper[k]]
+            model.joint(name).range, [ROBOT.ptu.lower[k], ROBOT.ptu.upper[k]]
         )
 
 
 def _flange(m: mujoco.MjModel, q: list[float], base: tuple[float, float, float] = (0, 0, 0)):
     d = mujoco.MjData(m)
-    for name, v in zip(rb.BASE_JOINTS, base, strict=True):
+    for name, v in zip(ROBOT.base.joints, base, strict=True):
         d.qpos[m.joint(name).qposadr[0]] = v
     _set_arm(m, d, np.radians(q))
     mujoco.mj_kinematics(m, d)
-    s = d.site(rb.FLANGE_SITE)
+    s = d.site(ROBOT.arm.flange)
     return s.xpos.copy(), s.xmat.reshape(3, 3).copy(), d
 
 
 L1, L2, L3, L4 = (
-    rb.IIWA14_BASE_TO_A2,
-    rb.IIWA14_A2_TO_A4,
-    rb.IIWA14_A4_TO_A6,
-    rb.IIWA14_A6_TO_FLANGE,
+    IIWA14_BASE_TO_A2,
+    IIWA14_A2_TO_A4,
+    IIWA14_A4_TO_A6,
+    IIWA14_A6_TO_FLANGE,
 )
 FK_CASES = [
     # q (deg), hand-computed flange position relative to the mount, flange z axis
@@ -123,8 +135,8 @@ def test_flange_follows_the_planar_base_and_tcp_lies_on_the_approach_axis(
     p1, R1, d = _flange(model, q, (x, y, yaw))
     np.testing.assert_allclose(p1, rot_z(yaw) @ p0 + [x, y, 0.0], atol=1e-9)
     np.testing.assert_allclose(R1, rot_z(yaw) @ R0, atol=1e-9)
-    tcp = d.site(rb.TCP_SITE)
-    np.testing.assert_allclose(tcp.xpos, p1 + rb.GRIPPER.tcp_from_flange * R1[:, 2], atol=1e-9)
+    tcp = d.site(ROBOT.arm.tip)
+    np.testing.assert_allclose(tcp.xpos, p1 + ROBOT.gripper.tcp_from_flange_m * R1[:, 2], atol=1e-9)
     np.testing.assert_allclose(tcp.xmat.reshape(3, 3), R1, atol=1e-9)
 
 
@@ -132,7 +144,7 @@ def test_base_sensors_and_kit_layout(model: mujoco.MjModel) -> None:
     d = mujoco.MjData(model)
     mujoco.mj_forward(model, d)
     yaws = []
-    for name in rb.LASER_SITES:
+    for name in ROBOT.lasers.sites:
         s = d.site(name)
         assert math.isclose(s.xpos[2], 0.20, abs_tol=1e-9)
         Rm = s.xmat.reshape(3, 3)
@@ -141,20 +153,24 @@ def test_base_sensors_and_kit_layout(model: mujoco.MjModel) -> None:
         assert float(Rm[:2, 0] @ s.xpos[:2]) > 0.9 * np.linalg.norm(s.xpos[:2])
         yaws.append(math.atan2(Rm[1, 0], Rm[0, 0]))
     # the two 270° fields cover every direction
-    half = rb.LASER.fov / 2
+    half = SCANNER.fov_rad / 2
     test_dirs = np.linspace(-math.pi, math.pi, 721)
     seen = np.zeros_like(test_dirs, dtype=bool)
     for yw in yaws:
         seen |= np.abs((test_dirs - yw + math.pi) % (2 * math.pi) - math.pi) <= half + 1e-9
     assert seen.all()
-    assert 1.5 <= d.cam(rb.PTSS_CAMERA.name).xpos[2] <= 1.7
+    assert 1.5 <= d.cam(ROBOT.scene_camera.name).xpos[2] <= 1.7
     a2 = MOUNT + np.array([0, 0, L1])
-    for box, slot in zip(rb.KIT_BOXES, rb.KIT_SLOTS, strict=True):
+    for box, slot in zip(ROBOT.kit.boxes, ROBOT.kit.slots, strict=True):
         p = d.site(slot).xpos
-        np.testing.assert_allclose(d.body(box).xpos - p, [0, 0, rb.KLT_FLOOR_BELOW_RIM], atol=1e-9)
-        assert abs(p[0]) < rb.BASE_FOOTPRINT[0] / 2 and abs(p[1]) < rb.BASE_FOOTPRINT[1] / 2
+        np.testing.assert_allclose(
+            d.body(box).xpos - p, [0, 0, ROBOT.kit.floor_below_rim_m], atol=1e-9
+        )
+        assert (
+            abs(p[0]) < ROBOT.base.footprint_m[0] / 2 and abs(p[1]) < ROBOT.base.footprint_m[1] / 2
+        )
         # wrist point 0.1 m above a top-down placement is within the 0.82 m reach of A2
-        wrist = p + np.array([0, 0, 0.1 + rb.GRIPPER.tcp_from_flange + L4])
+        wrist = p + np.array([0, 0, 0.1 + ROBOT.gripper.tcp_from_flange_m + L4])
         assert np.linalg.norm(wrist - a2) < L2 + L3 - 0.05
         assert p[0] < MOUNT[0] - 0.2  # boxes behind the arm: the workspace in front stays clear
 
@@ -165,8 +181,8 @@ def test_lasers_see_past_the_robot_itself(model: mujoco.MjModel) -> None:
     _set_arm(model, d, np.radians([0, 40, 0, -80, 0, 60, 0]))
     mujoco.mj_forward(model, d)
     geomid = np.zeros(1, dtype=np.int32)
-    angles = rb.LASER.angle_min + rb.LASER.angular_resolution * np.arange(rb.LASER.n_beams)
-    for name in rb.LASER_SITES:
+    angles = SCANNER.angle_min + SCANNER.resolution_rad * np.arange(SCANNER.n_beams)
+    for name in ROBOT.lasers.sites:
         s = d.site(name)
         Rm = s.xmat.reshape(3, 3)
         for a in angles:
@@ -186,10 +202,8 @@ def _render(m: mujoco.MjModel, d: mujoco.MjData, cam: str, h: int, w: int, mode:
         r.close()
 
 
-@pytest.mark.parametrize("spec", [rb.PTSS_CAMERA, rb.WRIST_CAMERA], ids=lambda s: s.name)
-def test_camera_intrinsics_of_the_compiled_model(
-    model: mujoco.MjModel, spec: rb.RGBDCameraSpec
-) -> None:
+@pytest.mark.parametrize("spec", [ROBOT.scene_camera, ROBOT.wrist_camera], ids=lambda s: s.name)
+def test_camera_intrinsics_of_the_compiled_model(model: mujoco.MjModel, spec: CameraSpec) -> None:
     c = model.camera(spec.name)
     info = spec.info
     assert tuple(model.cam_resolution[c.id]) == (info.width, info.height)
@@ -199,20 +213,20 @@ def test_camera_intrinsics_of_the_compiled_model(
     assert model.body(int(c.bodyid[0])).name == spec.body
 
 
-@pytest.mark.parametrize("spec", [rb.PTSS_CAMERA, rb.WRIST_CAMERA], ids=lambda s: s.name)
-def test_cameras_render_and_project_like_their_camera_info(spec: rb.RGBDCameraSpec) -> None:
+@pytest.mark.parametrize("spec", [ROBOT.scene_camera, ROBOT.wrist_camera], ids=lambda s: s.name)
+def test_cameras_render_and_project_like_their_camera_info(spec: CameraSpec) -> None:
     """Markers at known optical-frame points appear where ``CameraInfo.project`` puts them."""
     info = spec.info
-    base = mujoco.MjModel.from_xml_path(str(rb.ROBOT_XML))
+    base = mujoco.MjModel.from_xml_path(str(ROBOT.model_path))
     d0 = mujoco.MjData(base)
     mujoco.mj_forward(base, d0)
     cam_pos = d0.cam(spec.name).xpos.copy()
     R_world_mjcam = d0.cam(spec.name).xmat.reshape(3, 3)
     R_world_opt = R_world_mjcam @ rot_x(math.pi)  # optical frame: x right, y down, z forward
-    z = 1.0 if spec is rb.PTSS_CAMERA else 0.3
+    z = 1.0 if spec.role == "scene" else 0.3
     # right half of both images: the arm (straight up at q = 0) fills the PTSS's left half
     p_opt = np.array([[0.0, 0.0, z], [0.25 * z, 0.15 * z, z], [0.3 * z, -0.2 * z, z]])
-    s = mujoco.MjSpec.from_file(str(rb.ROBOT_XML))
+    s = mujoco.MjSpec.from_file(str(ROBOT.model_path))
     names = []
     for i, p in enumerate(p_opt):
         names.append(f"marker_{i}")
@@ -243,12 +257,12 @@ def test_cameras_render_and_project_like_their_camera_info(spec: rb.RGBDCameraSp
 def _gripper_scene(width: float) -> tuple[mujoco.MjModel, mujoco.MjData, np.ndarray]:
     """The robot and a 0.25 kg box of ``width`` (along the stroke) centred between the open pads."""
     q = np.radians([0, 50, 0, -70, 0, 60, 0])
-    m0 = mujoco.MjModel.from_xml_path(str(rb.ROBOT_XML))
+    m0 = mujoco.MjModel.from_xml_path(str(ROBOT.model_path))
     d0 = mujoco.MjData(m0)
     _set_arm(m0, d0, q)
     mujoco.mj_kinematics(m0, d0)
-    tcp, R_tcp = d0.site(rb.TCP_SITE).xpos.copy(), d0.site(rb.TCP_SITE).xmat.reshape(3, 3)
-    s = mujoco.MjSpec.from_file(str(rb.ROBOT_XML))
+    tcp, R_tcp = d0.site(ROBOT.arm.tip).xpos.copy(), d0.site(ROBOT.arm.tip).xmat.reshape(3, 3)
+    s = mujoco.MjSpec.from_file(str(ROBOT.model_path))
     quat = np.zeros(4)
     mujoco.mju_mat2Quat(quat, R_tcp.flatten())
     b = s.worldbody.add_body(name="object", pos=tcp, quat=quat)
@@ -263,7 +277,7 @@ def _gripper_scene(width: float) -> tuple[mujoco.MjModel, mujoco.MjData, np.ndar
     d = mujoco.MjData(m)
     _set_arm(m, d, q)
     open_each = width / 2 + 0.004
-    for j in rb.FINGER_JOINTS:
+    for j in ROBOT.gripper.finger_joints:
         d.qpos[m.joint(j).qposadr[0]] = open_each
     mujoco.mj_forward(m, d)
     return m, d, q
@@ -272,19 +286,19 @@ def _gripper_scene(width: float) -> tuple[mujoco.MjModel, mujoco.MjData, np.ndar
 @pytest.mark.parametrize(("width", "force"), [(0.05, 40.0), (0.03, 80.0), (0.08, 10.0)])
 def test_gripper_holds_a_box_with_the_commanded_force(width: float, force: float) -> None:
     m, d, q = _gripper_scene(width)
-    act = m.actuator(rb.GRIPPER_ACTUATOR)
+    act = m.actuator(ROBOT.gripper.actuator)
     m.actuator_forcerange[act.id] = [-force, force]  # how the sim commands a grip force
     w0 = 2 * (width / 2 + 0.004)
     obj = m.body("object").id
-    tcp = m.site(rb.TCP_SITE).id
+    tcp = m.site(ROBOT.arm.tip).id
     rel_at_half = np.zeros(3)
     while d.time < 1.0:
         # close at the gripper's speed, like the sim controller does
-        d.ctrl[act.id] = max(0.0, w0 - rb.GRIPPER.max_speed * d.time)
+        d.ctrl[act.id] = max(0.0, w0 - ROBOT.gripper.max_speed_mps * d.time)
         mujoco.mj_step(m, d)
         if abs(d.time - 0.5) < 1e-9:
             rel_at_half = d.site_xmat[tcp].reshape(3, 3).T @ (d.xpos[obj] - d.site_xpos[tcp])
-    width_meas = sum(d.qpos[m.joint(j).qposadr[0]] for j in rb.FINGER_JOINTS)
+    width_meas = sum(d.qpos[m.joint(j).qposadr[0]] for j in ROBOT.gripper.finger_joints)
     grip = -float(d.actuator_force[act.id])
     assert width_meas == pytest.approx(width, abs=1e-3)
     assert grip == pytest.approx(force, rel=0.05)
@@ -309,10 +323,12 @@ def test_cameras_look_along_the_contract_directions(model: mujoco.MjModel) -> No
     d.qpos[model.joint("ptu_tilt").qposadr[0]] = 0.5
     _set_arm(model, d, np.radians([0, 40, 0, -80, 0, 60, 0]))
     mujoco.mj_forward(model, d)
-    view_ptss = -d.cam(rb.PTSS_CAMERA.name).xmat.reshape(3, 3)[:, 2]
+    view_ptss = -d.cam(ROBOT.scene_camera.name).xmat.reshape(3, 3)[:, 2]
     assert view_ptss[2] == pytest.approx(-math.sin(0.5), abs=1e-9)  # positive tilt looks down
-    view_wrist = -d.cam(rb.WRIST_CAMERA.name).xmat.reshape(3, 3)[:, 2]
-    np.testing.assert_allclose(view_wrist, d.site(rb.TCP_SITE).xmat.reshape(3, 3)[:, 2], atol=1e-9)
+    view_wrist = -d.cam(ROBOT.wrist_camera.name).xmat.reshape(3, 3)[:, 2]
+    np.testing.assert_allclose(
+        view_wrist, d.site(ROBOT.arm.tip).xmat.reshape(3, 3)[:, 2], atol=1e-9
+    )
 
 
 def test_ptu_servos_reach_their_targets(model: mujoco.MjModel) -> None:
@@ -331,7 +347,7 @@ def test_arm_servo_step_is_well_damped(model: mujoco.MjModel) -> None:
     q0 = np.radians([0, 40, 0, -80, 0, 60, 0])
     _set_arm(model, d, q0)
     step = 0.05
-    for k, an in enumerate(rb.ARM_ACTUATORS):
+    for k, an in enumerate(ROBOT.arm.actuators):
         d.ctrl[model.actuator(an).id] = q0[k] + step
     qs = []
     while d.time < 0.5:
@@ -345,7 +361,7 @@ def test_arm_servo_step_is_well_damped(model: mujoco.MjModel) -> None:
 
 def test_base_tracks_an_acceleration_limited_velocity_command(model: mujoco.MjModel) -> None:
     d = mujoco.MjData(model)
-    a, v_top = rb.BASE_LIMITS.max_accel, 0.5
+    a, v_top = ROBOT.base.max_accel_mps2, 0.5
     vx = model.actuator("base_vx").id
     wz = model.actuator("base_wz").id
     dof_x = model.joint("base_x").dofadr[0]
@@ -354,7 +370,7 @@ def test_base_tracks_an_acceleration_limited_velocity_command(model: mujoco.MjMo
     while d.time < v_top / a + 0.3:
         cmd = min(v_top, a * d.time)
         d.ctrl[vx] = cmd
-        d.ctrl[wz] = min(0.3, rb.BASE_LIMITS.max_yaw_accel * d.time)
+        d.ctrl[wz] = min(0.3, ROBOT.base.max_yaw_accel_radps2 * d.time)
         mujoco.mj_step(model, d)
         if 0.2 < d.time < v_top / a:
             lag.append(cmd - d.qvel[dof_x])
@@ -369,7 +385,7 @@ def test_robot_alone_runs_faster_than_25x_real_time(model: mujoco.MjModel) -> No
     core; the bound is loose so that a loaded CI machine does not fail it, yet a gross slowdown
     of the model (e.g. contacts among the robot's own geoms) does."""
     q0 = np.radians([0, 40, 0, -80, 0, 60, 0])
-    arm_ids = [model.actuator(a).id for a in rb.ARM_ACTUATORS]
+    arm_ids = [model.actuator(a).id for a in ROBOT.arm.actuators]
     vx = model.actuator("base_vx").id
     walls = []
     for _ in range(3):

@@ -8,13 +8,17 @@ import pytest
 from rich.console import Console
 
 from kittingbot.bench import segmentation_suite as suite
+from kittingbot.config.robot import load_robot
 from kittingbot.core.rng import make_rng
 from kittingbot.core.transforms import invert
-from kittingbot.perception.grasps import paper_grasp, plan_grasps
+from kittingbot.perception.grasps import GraspParams, paper_grasp, plan_grasps
 from kittingbot.perception.observation import T_TCP_WRIST_CAM
 from kittingbot.perception.segmentation import PartKind, segment_content
 from kittingbot.sim.free_gripper import FreeGripperWorld, showcase_insert
 from kittingbot.sim.wrist_views import WristCamera, place_tcp
+
+GRASPS = GraspParams(stroke=load_robot().gripper.stroke_m)
+"""Grasp settings for the default robot's gripper."""
 
 pytestmark = pytest.mark.integration
 
@@ -51,7 +55,7 @@ def test_supports_segmented_and_held(kind: str, seed: int, count: int) -> None:
     )
     visible, found, fp, owners = suite.score_segments(seg, ob.view.masks)
     assert visible == count and found == count and fp == 0
-    plan = plan_grasps(seg)
+    plan = plan_grasps(seg, GRASPS)
     assert plan.ok
     trial = suite.execute(world, plan.grasps[0], owners[plan.grasps[0].segment], seed)
     assert trial is not None and trial.held, trial
@@ -63,8 +67,8 @@ def test_pipe_pile_top_grasp_held() -> None:
     seg = segment_content(ob.view.frame, ob.T_world_box, world.container, PartKind.PIPE)
     visible, found, fp, owners = suite.score_segments(seg, ob.view.masks)
     assert found == visible >= 2 and fp == 0
-    plan = plan_grasps(seg)
-    assert plan.ok and paper_grasp(seg).ok
+    plan = plan_grasps(seg, GRASPS)
+    assert plan.ok and paper_grasp(seg, GRASPS).ok
     trial = suite.execute(world, plan.grasps[0], owners[plan.grasps[0].segment], 5)
     assert trial is not None and trial.held, trial
 

@@ -9,13 +9,15 @@ import pytest
 
 mujoco = pytest.importorskip("mujoco")
 
-from kittingbot.assets.robot import ARM_JOINTS, ROBOT_XML  # noqa: E402
+from kittingbot.config.robot import load_robot  # noqa: E402
 from kittingbot.core.transforms import T_from_Rt  # noqa: E402
 from kittingbot.planning import build_problem, fk_tip, time_parametrize  # noqa: E402
 from kittingbot.planning.kinematics import fk_links_kernel, spheres_kernel  # noqa: E402
 from kittingbot.planning.records import JointGoal  # noqa: E402
 from kittingbot.planning.robot_model import PRIM_BOX, Primitives  # noqa: E402
-from kittingbot.planning.robots import kmr_iiwa_arm  # noqa: E402
+from kittingbot.planning.robots import arm_model  # noqa: E402
+
+ROBOT = load_robot()
 from kittingbot.sim.trajectory_check import MujocoTrajectoryChecker, hermite  # noqa: E402
 
 pytestmark = pytest.mark.integration
@@ -29,7 +31,7 @@ Q_SIDE = np.array([1.5, 0.3, 0.0, -1.5, 0.0, 1.2, 0.0])  # swung to the side, ab
 
 @pytest.fixture(scope="module")
 def table_world():
-    spec = mujoco.MjSpec.from_file(str(ROBOT_XML))
+    spec = mujoco.MjSpec.from_file(str(ROBOT.model_path))
     spec.worldbody.add_geom(
         name="table", type=mujoco.mjtGeom.mjGEOM_BOX, pos=TABLE_POS, size=TABLE_HALF
     )
@@ -41,7 +43,7 @@ def table_world():
 
 @pytest.fixture(scope="module")
 def arm():
-    return kmr_iiwa_arm()
+    return arm_model(load_robot())
 
 
 def _traj(arm, a, b):
@@ -50,7 +52,7 @@ def _traj(arm, a, b):
 
 def test_catches_a_trajectory_through_the_table(table_world, arm):
     model, data = table_world
-    checker = MujocoTrajectoryChecker(model, data, ARM_JOINTS)
+    checker = MujocoTrajectoryChecker(model, data, ROBOT.arm.joint_names)
     # the ends: above the table (clear) and below its top (the arm passes through it)
     assert fk_tip(arm, Q_BELOW)[2, 3] < TABLE_POS[2] - TABLE_HALF[2]
     assert checker.check_configurations(Q_ABOVE[None]).first_bad == -1
@@ -66,7 +68,7 @@ def test_catches_a_trajectory_through_the_table(table_world, arm):
 
 def test_passes_a_clear_trajectory(table_world, arm):
     model, data = table_world
-    checker = MujocoTrajectoryChecker(model, data, ARM_JOINTS)
+    checker = MujocoTrajectoryChecker(model, data, ROBOT.arm.joint_names)
     rep = checker.check(_traj(arm, Q_ABOVE, Q_SIDE))
     assert rep.ok, rep.reason
     assert 0.0 < rep.min_clearance <= checker.report_margin
@@ -76,7 +78,7 @@ def test_passes_a_clear_trajectory(table_world, arm):
 
 def test_wrong_joints_are_reported(table_world, arm):
     model, data = table_world
-    checker = MujocoTrajectoryChecker(model, data, ARM_JOINTS)
+    checker = MujocoTrajectoryChecker(model, data, ROBOT.arm.joint_names)
     traj = _traj(arm, Q_ABOVE, Q_SIDE)
     renamed = type(traj)(tuple(reversed(traj.joint_names)), traj.times, traj.positions,
                          traj.velocities, traj.accelerations)  # fmt: skip
@@ -89,7 +91,7 @@ def test_agrees_with_the_planner_spheres(table_world, arm):
     by the model's margin) clear the table, the robot's fixed parts and each other, MuJoCo finds
     no contact; every MuJoCo contact is also a sphere contact."""
     model, data = table_world
-    checker = MujocoTrajectoryChecker(model, data, ARM_JOINTS)
+    checker = MujocoTrajectoryChecker(model, data, ROBOT.arm.joint_names)
     table = Primitives(
         np.array([PRIM_BOX]), T_from_Rt(np.eye(3), TABLE_POS)[None], TABLE_HALF[None], ("table",)
     )
@@ -117,8 +119,11 @@ def test_showcase_world(showcase_world, arm):
     """On the full world (parts, containers, workers): the start pose holds still without
     contact; folding the arm down into the base and kit storage is caught."""
     data = showcase_world.new_data()
-    checker = MujocoTrajectoryChecker(showcase_world.model, data, ARM_JOINTS)
-    adr = [showcase_world.model.jnt_qposadr[showcase_world.model.joint(j).id] for j in ARM_JOINTS]
+    checker = MujocoTrajectoryChecker(showcase_world.model, data, ROBOT.arm.joint_names)
+    adr = [
+        showcase_world.model.jnt_qposadr[showcase_world.model.joint(j).id]
+        for j in ROBOT.arm.joint_names
+    ]
     q0 = data.qpos[adr].copy()
     still = time_parametrize(q0[None], arm.v_max, arm.a_max, arm.joint_names)
     assert checker.check(still).ok

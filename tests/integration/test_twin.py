@@ -7,11 +7,14 @@ import numpy as np
 import pytest
 
 from kittingbot.config import list_builtin_scenarios, load_scenario
+from kittingbot.config.robot import load_robot
 from kittingbot.core.errors import SimulationError
 from kittingbot.core.records import JointTrajectory
 from kittingbot.core.transforms import invert, transform_points
-from kittingbot.sim.simulation import CAMERAS, Simulation
+from kittingbot.sim.simulation import Simulation
 from kittingbot.sim.world import build_world
+
+CAMERAS = tuple(c.name for c in load_robot().cameras)
 
 pytestmark = pytest.mark.integration
 
@@ -149,7 +152,7 @@ def test_base_tracks_velocity_within_limits(showcase_world) -> None:
     start = sim.true_base_pose()
     sim.base.set_command(np.array([0.5, 0.0, 0.0]))  # forward in the body frame
     sim.step(0.2)
-    accel = sim.base.limits.max_accel
+    accel = sim.base.base.max_accel_mps2
     assert np.linalg.norm(sim.base.twist[:2]) == pytest.approx(accel * 0.2, abs=1e-9)
     sim.step(2.0)
     end = sim.true_base_pose()
@@ -175,12 +178,11 @@ def test_sim_robot_is_a_robot_interface(showcase_world) -> None:
 
 def test_the_gripper_starts_open(showcase_world) -> None:
     """Regression: the fingers used to start closed (width 0) until the first control tick."""
-    from kittingbot.assets.robot import GRIPPER
 
     sim = Simulation(showcase_world, seed=0, noise=False)
-    assert sim.gripper_state().width == pytest.approx(GRIPPER.stroke, abs=1e-3)
+    assert sim.gripper_state().width == pytest.approx(sim.robot.gripper.stroke_m, abs=1e-3)
     sim.step(0.5)
-    assert sim.gripper_state().width == pytest.approx(GRIPPER.stroke, abs=1e-3)
+    assert sim.gripper_state().width == pytest.approx(sim.robot.gripper.stroke_m, abs=1e-3)
 
 
 def test_sim_robot_frames_carry_the_robots_estimate_not_the_truth(showcase_world) -> None:

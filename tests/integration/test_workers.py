@@ -5,8 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from kittingbot.config.robot import load_robot
 from kittingbot.sim.simulation import Simulation
 from kittingbot.sim.workers import ARM_LENGTH, Reaction, Workers, _along, speed_factor, walk_gap
+
+ROBOT = load_robot()
 
 pytestmark = pytest.mark.integration
 
@@ -36,7 +39,7 @@ def test_reach_puts_the_hand_in_the_container(showcase_world) -> None:
     plan = next(p for p in showcase_world.workers if p.reach is not None)
     assert plan.reach is not None
     sim = Simulation(showcase_world, seed=0, noise=False)
-    workers = Workers(sim.model, [plan])
+    workers = Workers(sim.model, [plan], sim.robot.base)
     t_full = plan.reach.start_s + 0.5 * plan.reach.duration_s
     workers.update(sim.data, t_full)
     import mujoco
@@ -72,13 +75,12 @@ def _crossing_world(
 
 def _gap_to_base(sim: Simulation) -> float:
     """Distance (m) from the worker's body centre to the base footprint, minus the body radius."""
-    from kittingbot.assets.robot import BASE_FOOTPRINT
     from kittingbot.config import WORKER_RADIUS_M
 
     p = sim.body_pose("worker_w")[:2, 3]
     x, y, _ = sim.true_base_pose()  # yaw 0
-    ex = max(abs(p[0] - x) - BASE_FOOTPRINT[0] / 2, 0.0)
-    ey = max(abs(p[1] - y) - BASE_FOOTPRINT[1] / 2, 0.0)
+    ex = max(abs(p[0] - x) - ROBOT.base.footprint_m[0] / 2, 0.0)
+    ey = max(abs(p[1] - y) - ROBOT.base.footprint_m[1] / 2, 0.0)
     return float(np.hypot(ex, ey)) - WORKER_RADIUS_M
 
 
@@ -158,7 +160,7 @@ def test_worker_who_leaves_after_the_reach_walks_back_and_stays(showcase_world) 
     assert plan.reach is not None and plan.reach.then_leave
     sim = Simulation(showcase_world, seed=0, noise=False)
     try:
-        workers = Workers(sim.model, [plan])
+        workers = Workers(sim.model, [plan], sim.robot.base)
         length = float(np.sum(np.linalg.norm(np.diff(plan.waypoints, axis=0), axis=1)))
         end = plan.reach.start_s + plan.reach.duration_s
         at_box = np.array(workers.pose(plan, plan.reach.start_s - 0.1)[0])

@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from kittingbot.config.robot import load_robot
 from kittingbot.core.errors import SimulationError
 from kittingbot.core.records import JointTrajectory, LaserScan
 from kittingbot.execution.arm_executor import (
@@ -21,7 +22,7 @@ from kittingbot.navigation.localization import build_likelihood_field
 from kittingbot.navigation.records import OccupancyGrid
 from kittingbot.planning import DistanceField, JointGoal, build_problem, solve, warm_up
 from kittingbot.planning.monitor import tail
-from kittingbot.planning.robots import kmr_iiwa_arm
+from kittingbot.planning.robots import arm_model
 from kittingbot.planning.safety import PersonTracker, SSMParams, protective_distance
 
 Q0 = np.array([0.0, 0.5, 0.0, -1.2, 0.0, 1.2, 0.0])
@@ -30,7 +31,7 @@ Q1 = np.array([1.6, 0.3, 0.0, -1.4, 0.0, 1.3, 0.0])
 
 @pytest.fixture(scope="module")
 def setup():
-    model = kmr_iiwa_arm()
+    model = arm_model(load_robot())
     warm_up(model)
     field = DistanceField.around(np.array([-1.5, -1.5, 0.0]), np.array([1.5, 1.5, 2.2]), 0.04)
     plans = []
@@ -243,11 +244,12 @@ class BoxBehindArmRobot(FakeRobot):
     def rgbd(self, camera: str):
         from kittingbot.core.records import RGBDFrame
         from kittingbot.execution.arm_executor import PIXEL_STRIDE
-        from kittingbot.execution.fake_robot import CAMERAS
 
         if camera != "ptss_rgbd":
             return super().rgbd(camera)
-        info = CAMERAS[camera].info
+        info = self.description.cameras[
+            [c.name for c in self.description.cameras].index(camera)
+        ].info
         T = np.eye(4)
         T[:3, :3] = np.diag([1.0, -1.0, -1.0])  # optical z straight down
         T[:3, 3] = [self.centre[0] - 0.5, self.centre[1], self.CAM_HEIGHT]
@@ -315,7 +317,7 @@ def test_a_command_resampled_where_a_joint_turns_back_at_its_limit_is_kept_withi
     """Regression (mission seed 2, "the arm refused the motion: arm trajectory leaves the joint
     ranges"): knots within the limits whose Hermite interpolation bulges past one, resampled
     between them, are clipped back; a real excess is still refused."""
-    model = kmr_iiwa_arm()
+    model = arm_model(load_robot())
     hi = model.upper[0]
     q = np.tile(Q0, (3, 1))
     q[:, 0] = [hi - 0.02, hi - 1e-4, hi - 1e-4]

@@ -11,12 +11,7 @@ import pytest
 from pydantic import BaseModel, ValidationError
 
 from kittingbot.config import (
-    ARM_HOME_DEG,
-    IIWA_JOINT_LIMITS_DEG,
     KLT_MODELS,
-    PTU_PAN_LIMIT_DEG,
-    PTU_TILT_RANGE_DEG,
-    ROBOT_FOOTPRINT_M,
     Jitter,
     Scenario,
     apply_overrides,
@@ -127,7 +122,7 @@ def test_container_pose_in_world_by_hand() -> None:
 def test_angles_are_degrees_in_the_file_radians_in_code() -> None:
     s = load_scenario("showcase")
     assert s.tables[0].yaw == pytest.approx(math.radians(s.tables[0].yaw_deg))
-    np.testing.assert_allclose(s.robot.arm, np.radians(s.robot.arm_deg))
+    np.testing.assert_allclose(s.robot.arm, np.radians(s.robot.arm_deg or [0, 0, 0, -90, 0, 90, 0]))
     assert s.robot.start.pose[2] == pytest.approx(math.radians(s.robot.start.yaw_deg))
 
 
@@ -137,7 +132,9 @@ def test_angles_are_degrees_in_the_file_radians_in_code() -> None:
 def test_minimal_file_gets_the_documented_defaults() -> None:
     s = parse_scenario(MINIMAL)
     assert s.seed == 0 and s.description == "" and s.workers == ()
-    assert s.robot.arm_deg == ARM_HOME_DEG
+    assert s.robot.arm_deg is None  # the description's home pose
+    np.testing.assert_allclose(s.robot.arm, s.robot.description.arm.pose("home"))
+    assert s.robot.name == "kmr_iiwa"
     assert (s.robot.start.x_m, s.robot.start.y_m, s.robot.start.yaw_deg) == (0.0, 0.0, 0.0)
     assert (s.sim.timestep_s, s.sim.control_rate_hz, s.sim.realtime) == (0.002, 100.0, False)
     assert s.sim.steps_per_control == 5
@@ -294,7 +291,7 @@ def test_robot_start_inside_a_table() -> None:
 def test_arm_outside_joint_limits() -> None:
     message = error_of(MINIMAL + "robot:\n  arm_deg: [0, 0, 0, -125, 0, 90, 0]\n")
     assert place(message) == (17, "robot.arm_deg[3]")
-    assert "±120°" in message
+    assert "outside its range -120…120°" in message
 
 
 def test_duplicate_kit_slot() -> None:
@@ -486,20 +483,17 @@ def test_inserts_hold_supports_only_and_fit_their_container() -> None:
     assert "need 0.56 m, longer than the 0.54 m inside a RL-KLT 6147" in long
 
 
-def test_robot_constants_match_the_robot_assets() -> None:
-    from kittingbot.assets import robot
-
-    assert ROBOT_FOOTPRINT_M == robot.BASE_FOOTPRINT
-    np.testing.assert_allclose(np.radians(IIWA_JOINT_LIMITS_DEG), robot.ARM_LIMITS.upper)
-    np.testing.assert_allclose(-np.radians(IIWA_JOINT_LIMITS_DEG), robot.ARM_LIMITS.lower)
-    np.testing.assert_allclose(
-        np.radians([-PTU_PAN_LIMIT_DEG, PTU_TILT_RANGE_DEG[0]]), robot.PTU_LIMITS.lower
-    )
-    np.testing.assert_allclose(
-        np.radians([PTU_PAN_LIMIT_DEG, PTU_TILT_RANGE_DEG[1]]), robot.PTU_LIMITS.upper
-    )
-    lower, upper = np.array(robot.ARM_LIMITS.lower), np.array(robot.ARM_LIMITS.upper)
-    assert np.all((lower <= np.radians(ARM_HOME_DEG)) & (np.radians(ARM_HOME_DEG) <= upper))
+def test_the_scenario_checks_the_robot_against_its_description(tmp_path: Path) -> None:
+    """Arm and pan-tilt start angles, kit slots and the robot's name are checked against the
+    robot description, each error naming its field."""
+    wrong_count = error_of(MINIMAL + "robot:\n  arm_deg: [0, 0, 0]\n")
+    assert place(wrong_count)[1] == "robot.arm_deg" and "expected 7 values, got 3" in wrong_count
+    tilt = error_of(MINIMAL + "robot:\n  ptu: {tilt_deg: 95}\n")
+    assert place(tilt)[1] == "robot.ptu.tilt_deg" and "outside the range -30…90°" in tilt
+    slot = error_of(MINIMAL.replace("{slot: 1, part: pipe}", "{slot: 4, part: pipe}"))
+    assert place(slot)[1] == "kit.compartments[0].slot" and "carries 3 kit boxes" in slot
+    unknown = error_of(MINIMAL + "robot:\n  name: r2d2\n")
+    assert place(unknown)[1] == "robot.name" and "unknown robot 'r2d2'" in unknown
 
 
 def test_yaml_anchors_aliases_and_merge_keys_point_where_used() -> None:

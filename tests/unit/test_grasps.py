@@ -19,10 +19,10 @@ from test_segmentation import (
 )
 
 from kittingbot.assets.parts.cad import ES1, ES2, PIPE
+from kittingbot.config.robot import load_robot
 from kittingbot.core.transforms import invert, rot_z
 from kittingbot.perception.grasps import (
     PIPE_GRASP_LIFT,
-    STROKE,
     SUPPORT_GRASP_DEPTH,
     GraspParams,
     NoGraspReason,
@@ -33,6 +33,9 @@ from kittingbot.perception.grasps import (
 from kittingbot.perception.hose_pieces import HeightMap
 from kittingbot.perception.segmentation import PartKind, segment_content
 
+GRASPS = GraspParams(stroke=load_robot().gripper.stroke_m)
+"""Grasp settings for the default robot's gripper."""
+
 
 def _box(T_world: np.ndarray) -> np.ndarray:
     return invert(T_WORLD_BOX) @ T_world
@@ -40,7 +43,7 @@ def _box(T_world: np.ndarray) -> np.ndarray:
 
 def test_support_grasp_closes_across_the_top_section() -> None:
     frame, _, poses = support_scene((1, 4))
-    res = plan_grasps(segment_content(frame, T_WORLD_BOX, BOX, PartKind.SUPPORT, INSERT))
+    res = plan_grasps(segment_content(frame, T_WORLD_BOX, BOX, PartKind.SUPPORT, INSERT), GRASPS)
     assert res.ok and res.reason is None
     scores = [g.score for g in res.grasps]
     assert scores == sorted(scores, reverse=True)
@@ -58,7 +61,7 @@ def test_support_grasp_closes_across_the_top_section() -> None:
     assert p_part[2] == pytest.approx(ES1.plate_height - SUPPORT_GRASP_DEPTH, abs=0.004)
     assert abs(p_part[0]) < 0.01  # ES1: at the middle
     assert g.width == pytest.approx(ES1.plate_thickness + ES1.flange_length, abs=0.004)
-    assert g.width < g.opening <= STROKE
+    assert g.width < g.opening <= GRASPS.stroke
     # pre-grasp above along −approach, lift straight up
     approach = g.T_world_grasp[:3, 2]
     assert np.allclose(g.T_world_pregrasp[:3, 3] - g.T_world_grasp[:3, 3], -0.1 * approach)
@@ -67,7 +70,7 @@ def test_support_grasp_closes_across_the_top_section() -> None:
 
 def test_es2_is_grasped_off_centre_clear_of_its_boss() -> None:
     frame, _, poses = support_scene((2,), ES2)
-    res = plan_grasps(segment_content(frame, T_WORLD_BOX, BOX, PartKind.SUPPORT, INSERT))
+    res = plan_grasps(segment_content(frame, T_WORLD_BOX, BOX, PartKind.SUPPORT, INSERT), GRASPS)
     assert res.ok
     g = res.grasps[0]
     p_part = (invert(poses[0]) @ np.append(_box(g.T_world_grasp)[:3, 3], 1.0))[:3]
@@ -85,7 +88,7 @@ def test_pipe_grasp_prefers_the_middle_over_the_bends() -> None:
         [pipe_spheres(T_box_pipe)], container_cuboids(None), np.random.default_rng(2)
     )
     seg = segment_content(frame, T_WORLD_BOX, BOX, PartKind.PIPE)
-    res = plan_grasps(seg)
+    res = plan_grasps(seg, GRASPS)
     assert res.ok
     best = _box(res.grasps[0].T_world_grasp)[:3, 3]
     # arc-length position of a grasp: nearest centre-line station
@@ -110,10 +113,10 @@ def test_pipe_grasp_prefers_the_middle_over_the_bends() -> None:
 def test_pipe_pile_top_hose_and_paper_rule() -> None:
     frame, _, poses = pipe_scene()
     seg = segment_content(frame, T_WORLD_BOX, BOX, PartKind.PIPE)
-    res = plan_grasps(seg)
+    res = plan_grasps(seg, GRASPS)
     assert res.ok
     assert res.grasps[0].kind is PartKind.PIPE
-    rule = paper_grasp(seg)
+    rule = paper_grasp(seg, GRASPS)
     assert rule.ok and len(rule.grasps) == 1
     g = rule.grasps[0]
     # the paper grasps the highest cylinder: on the hose lying across the other
@@ -121,7 +124,7 @@ def test_pipe_pile_top_hose_and_paper_rule() -> None:
 
 
 def test_fingers_blocked_by_content_and_walls() -> None:
-    p = GraspParams()
+    p = GRASPS
     z = np.full((100, 100), -np.inf, np.float32)
     hm = HeightMap(z, -0.1, -0.1, 0.002)
     centre = np.array([0.0, 0.0, 0.0])
@@ -137,17 +140,17 @@ def test_fingers_blocked_by_content_and_walls() -> None:
 
 def test_nothing_to_grasp_has_a_reason() -> None:
     frame, _ = render_scene([], container_cuboids(INSERT), np.random.default_rng(0))
-    res = plan_grasps(segment_content(frame, T_WORLD_BOX, BOX, PartKind.SUPPORT, INSERT))
+    res = plan_grasps(segment_content(frame, T_WORLD_BOX, BOX, PartKind.SUPPORT, INSERT), GRASPS)
     assert not res.ok and res.reason is NoGraspReason.EMPTY_CONTAINER and res.detail
     cube = [_cuboid(_T(0.0, 0.0, BOX.floor_z + 0.04), [0.04, 0.04, 0.04])]
     frame, _ = render_scene([cube], container_cuboids(None), np.random.default_rng(0))
     seg = segment_content(frame, T_WORLD_BOX, BOX, PartKind.PIPE)
-    for res in (plan_grasps(seg), paper_grasp(seg)):
+    for res in (plan_grasps(seg, GRASPS), paper_grasp(seg, GRASPS)):
         assert not res.ok and res.reason is NoGraspReason.ONLY_UNKNOWN
     blind = type(frame)(
         frame.color, np.full_like(frame.depth, np.nan), frame.info, frame.T_world_cam, 0.0
     )
-    res = plan_grasps(segment_content(blind, T_WORLD_BOX, BOX, PartKind.PIPE))
+    res = plan_grasps(segment_content(blind, T_WORLD_BOX, BOX, PartKind.PIPE), GRASPS)
     assert res.reason is NoGraspReason.NO_VALID_DEPTH
 
 
@@ -165,5 +168,5 @@ def test_support_without_finger_room_gives_no_room() -> None:
     )
     seg = segment_content(frame, T_WORLD_BOX, BOX, PartKind.SUPPORT, INSERT)
     assert len(seg.segments) == 1 and seg.unknown
-    res = plan_grasps(seg)
+    res = plan_grasps(seg, GRASPS)
     assert not res.ok and res.reason is NoGraspReason.NO_ROOM

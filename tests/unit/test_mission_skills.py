@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from kittingbot.config import load_scenario
+from kittingbot.config.robot import load_robot
 from kittingbot.core.errors import InputError
 from kittingbot.mission.skills import layout_points
 from kittingbot.mission.skills.pick import hang, pick, straight_moves
@@ -42,7 +43,7 @@ def test_layout_points_lie_on_walls_tables_and_legs() -> None:
 
 
 def test_kit_slots_lie_in_the_kit_boxes_behind_the_arm() -> None:
-    T = kit_slots_in_base()
+    T = kit_slots_in_base(load_robot())
     assert T.shape == (3, 4, 4)
     np.testing.assert_allclose(T[:, :3, :3], np.broadcast_to(np.eye(3), (3, 3, 3)))
     assert np.all(T[:, 0, 3] < 0.0)  # behind the arm's mount at x = +0.28 m
@@ -163,7 +164,6 @@ def test_a_part_counts_as_kitted_only_when_the_wrist_camera_sees_it_in_the_compa
     from types import SimpleNamespace
 
     import kittingbot.mission.skills.place as skills_module
-    from kittingbot.assets.robot import GRIPPER
     from kittingbot.core.rng import make_rng
     from kittingbot.core.transforms import transform_points
     from kittingbot.execution.fake_robot import FakeRobot
@@ -197,7 +197,7 @@ def test_a_part_counts_as_kitted_only_when_the_wrist_camera_sees_it_in_the_compa
     assert res.reason.startswith(reason)
     # regression (seed 0): opened only as far as the grasp, a support stayed wedged between
     # the fingers; the release opens the gripper fully
-    assert robot.gripper_state().width == pytest.approx(GRIPPER.stroke)
+    assert robot.gripper_state().width == pytest.approx(skills.robot_description.gripper.stroke_m)
 
 
 def test_a_failed_straight_retreat_after_the_release_is_planned_instead(monkeypatch) -> None:
@@ -447,7 +447,6 @@ def test_a_held_pipe_is_modelled_along_its_fitted_cylinders_and_carried_in_over_
     pipe's ends were obstacles to the arm holding it (the move to the show pose was blocked)."""
     from types import SimpleNamespace
 
-    from kittingbot.assets.robot import KLT_FLOOR_BELOW_RIM
     from kittingbot.core.rng import make_rng
     from kittingbot.core.transforms import T_from_Rt, rot_x, transform_points
     from kittingbot.execution.fake_robot import FakeRobot
@@ -501,7 +500,11 @@ def test_a_held_pipe_is_modelled_along_its_fitted_cylinders_and_carried_in_over_
     T_above, held = moves[-1]
     T_world_slot = skills.T_world_base() @ skills.T_base_slots[2]
     lowest = T_above[2, 3] - np.max(sph[1:, 2] + sph[1:, 3])
-    assert held and lowest > T_world_slot[2, 3] + KLT_FLOOR_BELOW_RIM + skills.model.margin
+    assert (
+        held
+        and lowest
+        > T_world_slot[2, 3] + skills.robot_description.kit.floor_below_rim_m + skills.model.margin
+    )
 
 
 def test_a_pre_grasp_in_collision_with_the_coarse_scene_is_tried_higher_on_its_line() -> None:

@@ -7,9 +7,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from kittingbot.config.robot import load_robot
 from kittingbot.planning import DistanceField, JointGoal, build_problem, fk_tip, solve, warm_up
 from kittingbot.planning.monitor import Action, ExecutionMonitor, MonitorConfig, sample_many
-from kittingbot.planning.robots import kmr_iiwa_arm
+from kittingbot.planning.robots import arm_model
 
 Q0 = np.array([0.0, 0.5, 0.0, -1.2, 0.0, 1.2, 0.0])
 Q1 = np.array([1.6, 0.3, 0.0, -1.4, 0.0, 1.3, 0.0])
@@ -18,7 +19,7 @@ PERIOD = 1 / 15
 
 @pytest.fixture(scope="module")
 def setup():
-    model = kmr_iiwa_arm()
+    model = arm_model(load_robot())
     warm_up(model)
     field = DistanceField.around(np.array([-1.5, -1.5, 0.0]), np.array([1.5, 1.5, 2.2]), 0.04)
     res = solve(build_problem(model, Q0, JointGoal(Q1), field=field), np.random.default_rng(0))

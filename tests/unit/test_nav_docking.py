@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from kittingbot.config.robot import load_robot
 from kittingbot.core.transforms import se2_compose, se2_inverse, wrap_angle
 from kittingbot.navigation.docking import (
     DockingController,
@@ -18,11 +19,12 @@ from kittingbot.navigation.docking import (
 )
 from kittingbot.navigation.local_planner import footprint_clearance
 from kittingbot.navigation.localization import scan_points_base
-from kittingbot.navigation.records import CommandMode, Footprint, LocalizationEstimate
-from kittingbot.navigation.synthetic import kmr_laser_mounts, room_boxes, synth_scan
+from kittingbot.navigation.records import CommandMode, Footprint, LocalizationEstimate, MotionLimits
+from kittingbot.navigation.synthetic import corner_laser_mounts, room_boxes, synth_scan
 
-MOUNTS = kmr_laser_mounts()
-FP = Footprint()
+ROBOT = load_robot()
+MOUNTS = corner_laser_mounts(Footprint.of(ROBOT.base))
+FP = Footprint.of(ROBOT.base)
 
 
 def _world() -> np.ndarray:
@@ -93,7 +95,7 @@ def test_docking_converges_to_the_picking_pose(seed: int) -> None:
         0,
         0.0,
     )
-    dock = DockingController(seg, legs, footprint=FP)
+    dock = DockingController(seg, legs, footprint=FP, limits=MotionLimits.of(ROBOT.base))
     twist = np.zeros(3)
     dt = 0.05
     t = 0.0
@@ -135,9 +137,9 @@ def test_docking_converges_to_the_picking_pose(seed: int) -> None:
 def test_pose_at_a_table_edge() -> None:
     table = segments_from_boxes(np.array([[1.5, 1.5]]), np.array([[1.6, 0.8]]), np.array([0.0]))
     front = table[2]  # (0.7, 1.1) → (2.3, 1.1): the edge facing −y
-    pose, approach = pose_at_edge(front, 0.04, along=0.2)
+    pose, approach = pose_at_edge(front, 0.04, along=0.2, footprint=FP)
     assert np.allclose(pose, [1.7, 1.1 - 0.04 - 0.5 * FP.width, 0.0]) and approach == (0.0, 1.0)
-    pose, approach = pose_at_edge(front, 0.05, facing="front")
+    pose, approach = pose_at_edge(front, 0.05, facing="front", footprint=FP)
     assert np.allclose(pose, [1.5, 1.1 - 0.05 - 0.5 * FP.length, np.pi / 2])
     assert approach == (1.0, 0.0)
     # the staging pose backs away from the edge, the picking pose is free of the table
@@ -153,7 +155,7 @@ def test_docking_taken_over_at_speed_brakes_into_the_pose_without_overshoot() ->
     goal = np.array([0.2, 1.1 - 0.5 * FP.width - 0.05, np.pi / 2])  # front 5 cm from the edge
     start = staging_pose(goal, (1.0, 0.0), 0.15)
     truth, twist = start.copy(), np.array([0.3, 0.0, 0.0])  # base frame: forward, into the goal
-    dock = DockingController(seg, legs, footprint=FP)
+    dock = DockingController(seg, legs, footprint=FP, limits=MotionLimits.of(ROBOT.base))
     est = LocalizationEstimate(truth.copy(), np.eye(3) * 1e-4, 0.0, 0, 0.0)
     dt, t, cmd, past = 0.08, 0.0, None, []
     while t < 5.0:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from kittingbot.config.robot import load_robot
 from kittingbot.core.transforms import se2_compose, wrap_angle
 from kittingbot.navigation.costmap import build_costmap, with_obstacle_points
 from kittingbot.navigation.docking import segments_from_boxes
@@ -15,17 +16,18 @@ from kittingbot.navigation.local_planner import (
     stopping_speed,
 )
 from kittingbot.navigation.localization import scan_points_base
-from kittingbot.navigation.records import KMR_LIMITS, CommandMode, Footprint, Path2D
+from kittingbot.navigation.records import CommandMode, Footprint, MotionLimits, Path2D
 from kittingbot.navigation.synthetic import (
+    corner_laser_mounts,
     grid_from_boxes,
-    kmr_laser_mounts,
     room_boxes,
     synth_scan,
 )
 
-MOUNTS = kmr_laser_mounts()
-FP = Footprint()
-LIM = KMR_LIMITS
+ROBOT = load_robot()
+MOUNTS = corner_laser_mounts(Footprint.of(ROBOT.base))
+FP = Footprint.of(ROBOT.base)
+LIM = MotionLimits.of(ROBOT.base)
 
 
 def test_free_distance_and_stopping_speed_against_hand_values() -> None:
@@ -100,7 +102,7 @@ def _simulate(path: Path2D, boxes_at, t_max: float, rng: np.random.Generator, dt
 
 def _path(start, goal, boxes) -> Path2D:
     c, s, y = boxes
-    cm = build_costmap(grid_from_boxes(c, s, y, (10.4, 5.4), 0.025, (-5.2, -2.7)))
+    cm = build_costmap(grid_from_boxes(c, s, y, (10.4, 5.4), 0.025, (-5.2, -2.7)), FP)
     r = plan(cm, np.asarray(start, float), np.asarray(goal, float))
     assert r.ok and r.path is not None, r.reason
     return r.path
@@ -170,7 +172,7 @@ def test_blocked_base_replans_around_a_wall_of_boxes() -> None:
     rng = np.random.default_rng(3)
     world = _world()
     c, s, y = world
-    cm = build_costmap(grid_from_boxes(c, s, y, (10.4, 5.4), 0.025, (-5.2, -2.7)))
+    cm = build_costmap(grid_from_boxes(c, s, y, (10.4, 5.4), 0.025, (-5.2, -2.7)), FP)
     start, goal = np.array([-3.0, 0.0, 0.0]), np.array([3.0, 0.0, 0.0])
     path = plan(cm, start, goal).path
     assert path is not None

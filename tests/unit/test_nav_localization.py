@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from kittingbot.config.robot import load_robot
 from kittingbot.core.records import Odometry
 from kittingbot.core.transforms import se2_compose, se2_inverse, wrap_angle
 from kittingbot.navigation.docking import segments_from_boxes
@@ -13,14 +14,16 @@ from kittingbot.navigation.localization import (
     match_scan,
     scan_points_base,
 )
+from kittingbot.navigation.records import Footprint
 from kittingbot.navigation.synthetic import (
+    corner_laser_mounts,
     grid_from_boxes,
-    kmr_laser_mounts,
     room_boxes,
     synth_scan,
 )
 
-MOUNTS = kmr_laser_mounts()
+ROBOT = load_robot()
+MOUNTS = corner_laser_mounts(Footprint.of(ROBOT.base))
 
 
 def _world() -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -5,19 +5,22 @@ from __future__ import annotations
 import numpy as np
 from scipy.ndimage import distance_transform_edt
 
+from kittingbot.config.robot import load_robot
 from kittingbot.core.records import Odometry
 from kittingbot.core.transforms import se2_compose, wrap_angle
 from kittingbot.navigation.docking import segments_from_boxes
 from kittingbot.navigation.grid import LogOddsMapper
 from kittingbot.navigation.mapping import OnlineMapper
+from kittingbot.navigation.records import Footprint
 from kittingbot.navigation.synthetic import (
+    corner_laser_mounts,
     grid_from_boxes,
-    kmr_laser_mounts,
     room_boxes,
     synth_scan,
 )
 
-MOUNTS = kmr_laser_mounts()
+ROBOT = load_robot()
+MOUNTS = corner_laser_mounts(Footprint.of(ROBOT.base))
 
 
 def test_online_mapping_against_truth() -> None:

@@ -8,22 +8,24 @@ from __future__ import annotations
 
 import numpy as np
 
+from kittingbot.config.robot import load_robot
 from kittingbot.core.records import Odometry
 from kittingbot.core.transforms import se2_compose, se2_inverse
 from kittingbot.navigation.docking import corner_circles, segments_from_boxes
 from kittingbot.navigation.grid import mark_boxes
 from kittingbot.navigation.local_planner import footprint_clearance
 from kittingbot.navigation.navigator import Navigator, NavState
-from kittingbot.navigation.records import Footprint
+from kittingbot.navigation.records import Footprint, MotionLimits
 from kittingbot.navigation.synthetic import (
+    corner_laser_mounts,
     grid_from_boxes,
-    kmr_laser_mounts,
     room_boxes,
     synth_scan,
 )
 
-MOUNTS = kmr_laser_mounts()
-FP = Footprint()
+ROBOT = load_robot()
+MOUNTS = corner_laser_mounts(Footprint.of(ROBOT.base))
+FP = Footprint.of(ROBOT.base)
 TOPS_C = np.array([[1.5, 1.5], [-2.0, -1.3]])
 TOPS_S = np.array([[1.6, 0.8], [1.6, 0.8]])
 LEG_INSET, LEG_R = 0.06, 0.025
@@ -71,6 +73,8 @@ def test_navigate_and_dock_at_a_table_with_a_person_crossing() -> None:
         np.diag([0.1**2, 0.1**2, 0.05**2]),
         segments_world=walls,
         circles_world=legs,
+        footprint=FP,
+        limits=MotionLimits.of(ROBOT.base),
         planning_grid=planning,
     )
     assert nav.static_costmap.resolution == 0.025
@@ -124,6 +128,8 @@ def test_two_picking_poses_in_a_row_backs_out_of_the_first() -> None:
         np.diag([0.02**2, 0.02**2, 0.01**2]),
         segments_world=walls,
         circles_world=legs,
+        footprint=FP,
+        limits=MotionLimits.of(ROBOT.base),
         planning_grid=planning,
     )
     # 2 cm from the table tops: closer than the padded footprint, so leaving needs undocking

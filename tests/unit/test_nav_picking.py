@@ -8,17 +8,19 @@ import pytest
 
 from kittingbot.assets.tables import TABLE_LEG_INSET_M, TABLE_LEG_RADIUS_M
 from kittingbot.config import apply_overrides, load_scenario
+from kittingbot.config.robot import load_robot
 from kittingbot.core.errors import InputError
 from kittingbot.navigation.docking import segments_from_boxes
 from kittingbot.navigation.local_planner import LocalPlanner
 from kittingbot.navigation.localization import build_likelihood_field
 from kittingbot.navigation.navigator import Navigator, points_near_base
-from kittingbot.navigation.picking import ARM_MOUNT_X_M, picking_pose, picking_poses
-from kittingbot.navigation.records import CommandMode, Footprint, Path2D
+from kittingbot.navigation.picking import picking_pose, picking_poses
+from kittingbot.navigation.records import CommandMode, Footprint, MotionLimits, Path2D
 from kittingbot.navigation.scenario_map import build_scenario_map
 from kittingbot.navigation.tracking import MovingObstacles
 
-FP = Footprint()
+ROBOT = load_robot()
+FP = Footprint.of(ROBOT.base)
 
 
 def _base_corners(pose: np.ndarray) -> np.ndarray:
@@ -52,7 +54,7 @@ def test_picking_pose_faces_the_nearest_free_edge_at_the_gap(name: str) -> None:
         assert front[1] == pytest.approx(-half[1] - 0.05, abs=1e-9)
         # the arm's axis lies on the line from the edge to the container's centre
         box = sc.T_world_container(p.container)[:2, 3]
-        mount = p.pose_world[:2] + ARM_MOUNT_X_M * np.array(
+        mount = p.pose_world[:2] + ROBOT.arm.mount_in_base_m[0] * np.array(
             [np.cos(p.pose_world[2]), np.sin(p.pose_world[2])]
         )
         assert _in_table_frame(sc, p.table, mount)[0, 0] == pytest.approx(
@@ -119,7 +121,14 @@ def test_scenario_map_sees_walls_and_legs_and_keeps_out_of_table_tops() -> None:
 def test_navigator_keepout_outline_lies_on_the_table_tops_edges() -> None:
     sc = load_scenario("compact")
     m = build_scenario_map(sc, resolution=0.025)
-    nav = Navigator(m.grid, np.zeros(3), np.eye(3) * 1e-4, planning_grid=m.planning_grid)
+    nav = Navigator(
+        m.grid,
+        np.zeros(3),
+        np.eye(3) * 1e-4,
+        footprint=FP,
+        limits=MotionLimits.of(ROBOT.base),
+        planning_grid=m.planning_grid,
+    )
     pts = nav.keepout_world
     assert len(pts) > 100
     edges = segments_from_boxes(m.table_centers, m.table_sizes, m.table_yaws)
@@ -135,7 +144,7 @@ def test_navigator_keepout_outline_lies_on_the_table_tops_edges() -> None:
 
 
 def test_obstacle_beyond_the_goal_does_not_trigger_a_detour() -> None:
-    lp = LocalPlanner(FP)
+    lp = LocalPlanner(FP, MotionLimits.of(ROBOT.base))
     lp.set_path(Path2D(np.array([[0.0, 0.0, 0.0], [1.5, 0.0, 0.0]])))
     wall = np.column_stack([np.full(40, 2.1 + 0.54), np.linspace(-1, 1, 40)])  # 0.6 m past goal
     cmd = lp.step(np.array([0.5, 0.0, 0.0]), np.array([0.5, 0.0, 0.0]), wall - [0.5, 0.0], 0.0, 0.1)

@@ -9,6 +9,7 @@ import pytest
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from kittingbot.config.robot import load_robot
 from kittingbot.navigation.costmap import (
     INSCRIBED,
     LETHAL,
@@ -21,6 +22,9 @@ from kittingbot.navigation.costmap import (
 from kittingbot.navigation.global_planner import PlannerParams, _dense, cell_multipliers, plan
 from kittingbot.navigation.records import Footprint, OccupancyGrid, PlanStatus
 from kittingbot.navigation.synthetic import grid_from_boxes, room_boxes
+
+ROBOT = load_robot()
+FP = Footprint.of(ROBOT.base)
 
 
 def _grid(h: int, w: int, res: float, cells: list[tuple[int, int]]) -> OccupancyGrid:
@@ -48,8 +52,8 @@ def test_inflation_values_around_one_obstacle() -> None:
 
 def test_footprint_check_depends_on_yaw() -> None:
     res = 0.025
-    cm = build_costmap(_grid(80, 120, res, [(40, 78)]))  # obstacle cell centre (1.9625, 1.0125)
-    fp = Footprint()
+    cm = build_costmap(_grid(80, 120, res, [(40, 78)]), FP)  # obstacle cell centre (1.9625, 1.0125)
+    fp = Footprint.of(ROBOT.base)
     x = 1.9625 - 0.45
     assert footprint_collides(cm, np.array([[x, 1.0125, 0.0]]))[0]  # within the half length
     assert not footprint_collides(cm, np.array([[x, 1.0125, np.pi / 2]]))[0]  # beside the width
@@ -69,7 +73,7 @@ def test_yaw_table_matches_exact_checks_and_incremental_update_matches_rebuild()
     s = np.vstack([s, [[0.4, 0.3]]])
     y = np.concatenate([y, [0.4]])
     g = grid_from_boxes(c, s, y, (3.4, 2.4), 0.025, (-1.7, -1.2))
-    cm = build_costmap(g)
+    cm = build_costmap(g, FP)
     h, w = cm.shape
     cells = np.column_stack([rng.integers(0, w, 4000), rng.integers(0, h, 4000)])
     j = rng.integers(0, cm.n_yaw, 4000)
@@ -91,7 +95,7 @@ def test_yaw_table_matches_exact_checks_and_incremental_update_matches_rebuild()
     d = g.data.copy()
     cc = g.world_to_cell(pts)
     d[cc[:, 1], cc[:, 0]] = 100
-    full = build_costmap(OccupancyGrid(d, g.resolution, g.origin))
+    full = build_costmap(OccupancyGrid(d, g.resolution, g.origin), FP)
     assert np.array_equal(inc.lethal, full.lethal)
     assert np.array_equal(inc.cost, full.cost)
     assert np.array_equal(inc.yaw_free, full.yaw_free)
@@ -160,7 +164,7 @@ def test_grid_search_is_optimal_against_dijkstra(seed: int) -> None:
 
 def test_open_space_gives_the_straight_line_and_trivial_plan() -> None:
     c, s, y = room_boxes(4.0, 3.0)
-    cm = build_costmap(grid_from_boxes(c, s, y, (4.4, 3.4), 0.025, (-2.2, -1.7)))
+    cm = build_costmap(grid_from_boxes(c, s, y, (4.4, 3.4), 0.025, (-2.2, -1.7)), FP)
     start, goal = np.array([-1.0, -0.6, 0.0]), np.array([1.0, 0.5, 0.5])
     r = plan(cm, start, goal)
     assert r.ok and r.path is not None
@@ -176,7 +180,7 @@ def test_typed_failures() -> None:
     c = np.vstack([c, [[1.2, 1.3], [1.2, -0.1], [0.45, 0.6], [1.95, 0.6]]])
     s = np.vstack([s, [[1.6, 0.1], [1.6, 0.1], [0.1, 1.5], [0.1, 1.5]]])
     y = np.concatenate([y, np.zeros(4)])
-    cm = build_costmap(grid_from_boxes(c, s, y, (4.4, 3.4), 0.025, (-2.2, -1.7)))
+    cm = build_costmap(grid_from_boxes(c, s, y, (4.4, 3.4), 0.025, (-2.2, -1.7)), FP)
     start = np.array([-1.2, -0.8, 0.0])
     r = plan(cm, start, np.array([1.2, 0.6, 0.0]))
     assert r.status is PlanStatus.UNREACHABLE and r.path is None and "no cell path" in r.reason
@@ -194,7 +198,7 @@ def test_narrow_corridor_forces_the_long_axis_along_it() -> None:
     c = np.vstack([c, [[0.0, 1.0], [0.0, -1.0]]])
     s = np.vstack([s, [[2.0, 1.0 + 0.2], [2.0, 1.0 + 0.2]]])  # gap y ∈ [-0.4, 0.4]
     y = np.concatenate([y, [0.0, 0.0]])
-    cm = build_costmap(grid_from_boxes(c, s, y, (6.4, 3.4), 0.025, (-3.2, -1.7)))
+    cm = build_costmap(grid_from_boxes(c, s, y, (6.4, 3.4), 0.025, (-3.2, -1.7)), FP)
     start, goal = np.array([-2.2, -0.8, np.pi / 2]), np.array([2.2, 0.9, np.pi / 2])
     r = plan(cm, start, goal)
     assert r.ok and r.path is not None, r.reason
@@ -214,7 +218,7 @@ def test_planning_time_on_a_10_by_5_m_map() -> None:
     y = np.concatenate([y, np.zeros(3)])
     g = grid_from_boxes(c, s, y, (10.0, 5.0), res, (-5.0, -2.5))
     t0 = time.perf_counter()
-    cm = build_costmap(g)
+    cm = build_costmap(g, FP)
     t_cm = time.perf_counter() - t0
     rng = np.random.default_rng(7)
     plan(cm, np.array([-4.0, 1.5, 0.0]), np.array([4.2, 1.8, 0.0]))  # JIT warm-up

@@ -249,14 +249,16 @@ def test_planning_time_after_warm_up(arm7, wall):
 
 
 def test_kmr_iiwa_plans_container_to_kit_box_keeping_the_part_upright():
-    from kittingbot.assets.robot import ROBOT_XML
+    from kittingbot.config.robot import load_robot
     from kittingbot.core.transforms import rot_x, se2_to_T
 
+    ROBOT_XML = load_robot().model_path
     if not ROBOT_XML.exists():
         pytest.skip("kmr_iiwa.xml does not exist yet")
-    from kittingbot.planning.robots import kmr_iiwa_arm
+    from kittingbot.config.robot import load_robot
+    from kittingbot.planning.robots import arm_model
 
-    m = kmr_iiwa_arm()
+    m = arm_model(load_robot())
     T_wb = se2_to_T(1.0, 0.5, 0.3)
 
     def box(c, h):

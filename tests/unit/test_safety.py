@@ -6,8 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from kittingbot.config.robot import load_robot
 from kittingbot.planning.kinematics import sphere_centers
-from kittingbot.planning.robots import kmr_iiwa_arm
+from kittingbot.planning.robots import arm_model
 from kittingbot.planning.safety import (
     PersonTracker,
     SSMParams,
@@ -67,7 +68,7 @@ def _person(x, y, rng, n=600):
 
 
 def test_person_in_the_way_stops_and_small_static_object_does_not():
-    model = kmr_iiwa_arm()
+    model = arm_model(load_robot())
     rng = np.random.default_rng(1)
     trk = PersonTracker(model)
     c = sphere_centers(model, Q[None], np.eye(4))[0]
@@ -104,7 +105,7 @@ def test_person_in_the_way_stops_and_small_static_object_does_not():
 def test_occlusion_of_a_static_object_is_not_motion():
     """A box whose visible half changes every frame (the arm passing in front of it) has a
     centroid jumping 0.1 m per frame (1.5 m/s); it is still no person."""
-    model = kmr_iiwa_arm()
+    model = arm_model(load_robot())
     rng = np.random.default_rng(5)
     box = rng.uniform([0.6, 0.4, 0.8], [0.8, 0.6, 1.0], (600, 3))
     trk = PersonTracker(model)
@@ -115,7 +116,7 @@ def test_occlusion_of_a_static_object_is_not_motion():
 
 
 def test_tracker_is_warmed_up_only_after_continuous_observation():
-    model = kmr_iiwa_arm()
+    model = arm_model(load_robot())
     trk = PersonTracker(model)
     prm = trk.params
     empty = np.zeros((0, 3))
@@ -144,7 +145,7 @@ def test_person_standing_still_seen_only_by_the_lasers_is_a_person():
     """Legs in the laser plane that the static map does not explain: a person from the first
     frame, though they never move; a long unmapped laser wall is not; the same legs passed
     without the map's say (mixed with the other points) are not (the old limitation)."""
-    model = kmr_iiwa_arm()
+    model = arm_model(load_robot())
     rng = np.random.default_rng(2)
     c = sphere_centers(model, Q[None], np.eye(4))[0]
     tip = c[np.argmax(c[:, 0])]

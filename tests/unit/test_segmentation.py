@@ -15,7 +15,7 @@ from synthetic_rgbd import Cuboid, render
 
 from kittingbot.assets.containers import SlotInsert, klt
 from kittingbot.assets.parts.cad import ES1, ES2, PIPE, SupportSpec
-from kittingbot.assets.robot import WRIST_CAMERA
+from kittingbot.config.robot import load_robot
 from kittingbot.core.records import RGBDFrame
 from kittingbot.core.transforms import T_from_Rt, invert, rot_x, rot_z, se2_to_T
 from kittingbot.perception.hose_pieces import (
@@ -31,10 +31,12 @@ from kittingbot.perception.segmentation import (
     segment_content,
 )
 
+WRIST = load_robot().wrist_camera
+
 BOX = klt("RL-KLT 6147")
 T_WORLD_BOX = se2_to_T(0.3, -0.1, 0.25, 0.78 + BOX.height)
-INFO = WRIST_CAMERA.info
-OBS = observation_pose(T_WORLD_BOX, BOX, INFO, WRIST_CAMERA.depth_max)
+INFO = WRIST.info
+OBS = observation_pose(T_WORLD_BOX, BOX, INFO, WRIST.depth_max_m)
 INSERT = SlotInsert(slot_count=6, pitch=0.08, slot_width=0.014, height=0.045)
 GREY = np.array([0.5, 0.5, 0.5])
 
@@ -172,7 +174,7 @@ def test_observation_pose_looks_down_at_the_box_centre() -> None:
     assert np.allclose(T_cam[:2, 3], T_WORLD_BOX[:2, 3])  # above the centre
     assert np.allclose(T_cam[:3, 0], T_WORLD_BOX[:3, 0])  # image x along the box length
     assert np.allclose(OBS.T_world_tcp @ T_TCP_WRIST_CAM, T_cam)
-    assert OBS.floor_distance <= WRIST_CAMERA.depth_max
+    assert OBS.floor_distance <= WRIST.depth_max_m
     # With an unlimited range the whole inner rim is in the image.
     far = observation_pose(T_WORLD_BOX, BOX, INFO, depth_max=5.0)
     assert far.full_view and far.height_above_rim > OBS.height_above_rim

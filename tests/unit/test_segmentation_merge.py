@@ -9,7 +9,7 @@ import pytest
 
 from kittingbot.assets.containers import klt
 from kittingbot.assets.parts.cad import PIPE
-from kittingbot.assets.robot import WRIST_CAMERA
+from kittingbot.config.robot import load_robot
 from kittingbot.core.transforms import invert, se2_to_T
 from kittingbot.perception import hose_pieces
 from kittingbot.perception.hose_pieces import (
@@ -32,6 +32,8 @@ from kittingbot.perception.segmentation import (
     _smooth_kernel,
     _split_wide,
 )
+
+WRIST = load_robot().wrist_camera
 
 P = SegmentationParams()
 R = PIPE.outer_radius
@@ -349,14 +351,14 @@ def test_grow_gives_left_out_pixels_back_without_crossing_a_depth_step() -> None
 def test_detection_pose_shows_the_whole_outer_rim() -> None:
     box = klt("RL-KLT 6147")
     T_world_box = se2_to_T(0.3, -0.1, 0.25, 0.78 + box.height)
-    info = WRIST_CAMERA.info
-    look = detection_pose(T_world_box, box, info, WRIST_CAMERA.depth_max)
-    obs = observation_pose(T_world_box, box, info, WRIST_CAMERA.depth_max)
+    info = WRIST.info
+    look = detection_pose(T_world_box, box, info, WRIST.depth_max_m)
+    obs = observation_pose(T_world_box, box, info, WRIST.depth_max_m)
     assert look.full_view and look.height_above_rim > obs.height_above_rim
-    assert look.floor_distance <= WRIST_CAMERA.depth_max  # the rim is within range
+    assert look.floor_distance <= WRIST.depth_max_m  # the rim is within range
     hx, hy = box.outer_length / 2, box.outer_width / 2
     rim = np.array([[sx * hx, sy * hy, 0.0, 1.0] for sx in (-1, 1) for sy in (-1, 1)])
     uv = info.project((invert(look.T_world_cam) @ T_world_box @ rim.T).T[:, :3])
     assert np.all((uv >= 0) & (uv <= [info.width - 1, info.height - 1]))
     with pytest.raises(ValueError):
-        detection_pose(np.eye(3), box, info, WRIST_CAMERA.depth_max)
+        detection_pose(np.eye(3), box, info, WRIST.depth_max_m)

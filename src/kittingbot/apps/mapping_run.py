@@ -36,14 +36,12 @@ from kittingbot.navigation import (
 from kittingbot.navigation.costmap import Costmap
 from kittingbot.navigation.localization import scan_points_base
 from kittingbot.navigation.navigator import keepout_outline, points_near_base
-from kittingbot.navigation.records import KMR_LIMITS
+from kittingbot.navigation.records import MotionLimits
 from kittingbot.navigation.scenario_map import build_scenario_map
 from kittingbot.sim.simulation import Simulation
 from kittingbot.sim.world import build_world
 
 F64 = NDArray[np.float64]
-TUCK_ARM_DEG = (170.0, 0.0, 0.0, -90.0, 0.0, 90.0, 0.0)
-"""Arm while driving: over the base, inside the footprint."""
 
 
 @dataclass(frozen=True)
@@ -112,16 +110,18 @@ def map_scenario(
     time_limit: float = 240.0,
 ) -> MappingResult:
     """:func:`run_mapping` with the details of the run."""
-    ov = [f"robot.arm_deg=[{', '.join(map(str, TUCK_ARM_DEG))}]"]
+    tuck = scenario.robot.description.arm.poses_deg["tuck"]  # driving: inside the footprint
+    ov = [f"robot.arm_deg=[{', '.join(map(str, tuck))}]"]
     sc = apply_overrides(scenario, ov if with_workers else [*ov, "workers=[]"])
     sim = Simulation(build_world(sc, seed), seed, noise=True)
-    fp = Footprint()
-    limits = KMR_LIMITS
+    base = sc.robot.description.base
+    fp = Footprint.of(base)
+    limits = MotionLimits.of(base)
     layout = build_scenario_map(sc, resolution=0.0125)
     costmap = build_costmap(downsample(layout.planning_grid, 2), fp)
     keep = keepout_outline(layout.grid, layout.planning_grid)
     start = sc.robot.start.pose
-    roomy = build_costmap(downsample(layout.planning_grid, 2), Footprint(padding=0.15))
+    roomy = build_costmap(downsample(layout.planning_grid, 2), Footprint.of(base, padding=0.15))
     route = coverage_route(roomy, start, sc.room.size_m)
     console.print(f"mapping '{sc.name}': coverage route of {len(route)} waypoints")
     g = layout.grid

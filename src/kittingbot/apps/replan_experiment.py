@@ -34,8 +34,8 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from kittingbot.assets.robot import ARM_JOINTS
 from kittingbot.config import load_scenario
+from kittingbot.config.robot import load_robot
 from kittingbot.core.parallel import map_in_processes, use_every_core
 from kittingbot.core.records import JointTrajectory, RGBDFrame
 from kittingbot.core.transforms import invert, transform_points
@@ -75,7 +75,7 @@ from kittingbot.planning.monitor import (
     sample_many,
     warm_up_monitor,
 )
-from kittingbot.planning.robots import kmr_iiwa_arm
+from kittingbot.planning.robots import arm_model
 from kittingbot.planning.safety import SSMParams, protective_distance
 from kittingbot.sensors import depth_noise
 from kittingbot.sim.cameras import T_world_optical, camera_id
@@ -84,6 +84,9 @@ from kittingbot.sim.simulation import SimState, Simulation
 from kittingbot.sim.world import World
 
 F64 = NDArray[np.float64]
+
+ROBOT = load_robot()
+"""The robot of the experiment (the showcase's)."""
 
 
 KINDS = ("box", "arm", "person")
@@ -117,13 +120,10 @@ SEEN_MIN_POINTS = 3 * OBSTACLE_MIN_POINTS
 through the monitor's pixels, less what the executor drops: see :func:`seen_points`); three
 times the executor's cluster size, as about half of them survive the sensor noise (dev stream:
 642 predicted, 332 sensed)."""
-MONITOR_CAMERAS = ("ptss_rgbd", "wrist_rgbd")
+MONITOR_CAMERAS = (ROBOT.scene_camera.name, ROBOT.wrist_camera.name)
 """The cameras :func:`execute_arm_motion` monitors with in the suite: the PTSS and the wrist
 camera (looking along the tool, it sees what the gripper moves towards)."""
-CAMERA_NOISE = {
-    "ptss_rgbd": depth_noise.PTSS_CAMERA.depth,
-    "wrist_rgbd": depth_noise.WRIST_CAMERA.depth,
-}
+CAMERA_NOISE = {c.name: depth_noise.camera_model(c.noise).depth for c in ROBOT.cameras}
 """Each camera's depth noise model (its nearest return and grazing-angle limit)."""
 RENDERED_GROUPS = np.array([1, 1, 1, 0, 0, 0], np.uint8)
 """Geom groups the cameras render (visual: 0–2)."""
@@ -327,7 +327,7 @@ def make_context(seed: int, ssm: SSMParams | None = None, workers: bool = True) 
     scenario = scenario.model_copy(update={"workers": kept})
     world = build_world_with_obstacles(scenario, slots(), seed)
     sim = Simulation(world, seed=seed)
-    model = kmr_iiwa_arm()
+    model = arm_model(load_robot())
     warm_up(model)
     warm_up_monitor(model)
     robot = ObstacleRobot(sim, model, prm)
@@ -446,7 +446,7 @@ def seen_points(
     d.qpos[:] = ctx.sim.data.qpos
     d.mocap_pos[:] = ctx.sim.data.mocap_pos
     d.mocap_quat[:] = ctx.sim.data.mocap_quat
-    d.qpos[[int(m.joint(j).qposadr[0]) for j in ARM_JOINTS]] = q_arm
+    d.qpos[[int(m.joint(j).qposadr[0]) for j in ROBOT.arm.joint_names]] = q_arm
     for o in slots():
         d.mocap_pos[int(m.body_mocapid[m.body(f"obstacle_{o.name}").id])] = PARK
     k = int(m.body_mocapid[m.body(f"obstacle_{ob.name}").id])

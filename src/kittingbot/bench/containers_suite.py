@@ -24,9 +24,9 @@ import numpy as np
 from rich.console import Console
 
 from kittingbot.assets.containers import ContainerModel, klt
-from kittingbot.assets.robot import BASE_FOOTPRINT, BASE_JOINTS, PTSS_CAMERA, PTU_JOINTS, PTU_LIMITS
 from kittingbot.bench.results import SuiteResult, summary
 from kittingbot.config import Scenario, load_scenario
+from kittingbot.config.robot import load_robot
 from kittingbot.core.rng import make_rng
 from kittingbot.core.transforms import R_to_quat, invert, rot_z, transform_points
 from kittingbot.perception.container_model import rim_edges
@@ -35,6 +35,9 @@ from kittingbot.perception.containers import detect_containers
 from kittingbot.sim.simulation import Simulation
 from kittingbot.sim.workers import ARM_LENGTH
 from kittingbot.sim.world import World, build_world
+
+ROBOT = load_robot()
+"""The robot the suite measures (the showcase's)."""
 
 BOX = "es1_box"
 """The container whose pose is measured."""
@@ -122,20 +125,22 @@ class ViewRig:
 
     def __init__(self, sim: Simulation) -> None:
         self.sim = sim
-        self.info = sim.camera_info(PTSS_CAMERA.name)
-        self._lo = np.asarray(PTU_LIMITS.lower)
-        self._hi = np.asarray(PTU_LIMITS.upper)
+        self.info = sim.camera_info(ROBOT.scene_camera.name)
+        self._lo = ROBOT.ptu.lower
+        self._hi = ROBOT.ptu.upper
         # Pan axis position (2,) in the base frame, from the model at the base origin.
         self.set(np.zeros(3), np.zeros(2))
         self.pan_xy = sim.body_pose("ptu_pan_link")[:2, 3].copy()
 
     def set(self, base: np.ndarray, ptu: np.ndarray) -> None:
         """Base (x, y, yaw) in m, rad and PTU (pan, tilt) in rad."""
-        self.sim.teleport_joints((*BASE_JOINTS, *PTU_JOINTS), np.concatenate([base, ptu]))
+        self.sim.teleport_joints(
+            (*ROBOT.base.joints, *ROBOT.ptu.joints), np.concatenate([base, ptu])
+        )
 
     def T_world_cam(self) -> np.ndarray:
         """Optical frame of the PTSS now (4, 4)."""
-        return self.sim.T_world_camera(PTSS_CAMERA.name)
+        return self.sim.T_world_camera(ROBOT.scene_camera.name)
 
     def base_for_camera(self, cam_xy: np.ndarray, yaw: float) -> np.ndarray:
         """Base (x, y, yaw) whose pan axis stands at ``cam_xy`` (2,) in world."""
@@ -167,7 +172,7 @@ class ViewRig:
 def footprint_clear(base: np.ndarray, world: World) -> bool:
     """True if the base footprint keeps ``ROOM_MARGIN`` to every table and wall."""
     sc = world.scenario
-    half = np.array(BASE_FOOTPRINT) / 2 + ROOM_MARGIN
+    half = np.array(ROBOT.base.footprint_m) / 2 + ROOM_MARGIN
     R = rot_z(base[2])[:2, :2]
     corners = np.array([[sx * half[0], sy * half[1]] for sx in (-1, 1) for sy in (-1, 1)])
     c_world = corners @ R.T + base[:2]
@@ -208,7 +213,7 @@ def rim_visibility(
     uv = rig.info.project(p_cam)
     if np.any((uv < 2) | (uv > np.array([rig.info.width, rig.info.height]) - 3)):
         return 0.0
-    depth = sim.render_clean(PTSS_CAMERA.name).depth
+    depth = sim.render_clean(ROBOT.scene_camera.name).depth
     ij = np.round(uv).astype(int)
     z = depth[ij[:, 1], ij[:, 0]]
     return float(np.mean(np.abs(z - p_cam[:, 2]) < 0.02))
@@ -435,7 +440,7 @@ def run(n: int | None, seed: int, console: Console) -> SuiteResult:
                     continue
                 dist, vis = float("nan"), float("nan")
             t0 = time.perf_counter()
-            frame = sim.rgbd(PTSS_CAMERA.name)
+            frame = sim.rgbd(ROBOT.scene_camera.name)
             render_s.append(time.perf_counter() - t0)
             det_rng = np.random.default_rng(rng.integers(2**63))
             if not warm:

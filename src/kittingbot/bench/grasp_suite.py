@@ -17,8 +17,8 @@ from enum import Enum
 import numpy as np
 from rich.console import Console
 
-from kittingbot.assets.robot import GRIPPER
 from kittingbot.bench.results import SuiteResult, summary
+from kittingbot.config.robot import load_robot
 from kittingbot.core.rng import make_rng
 from kittingbot.core.transforms import invert, rotation_angle
 from kittingbot.sim.free_gripper import (
@@ -30,6 +30,9 @@ from kittingbot.sim.free_gripper import (
     pipe_of,
     support_grasp,
 )
+
+ROBOT = load_robot()
+"""The robot the suite measures (the showcase's)."""
 
 LIFT_HEIGHT = 0.20
 """m, straight up after closing."""
@@ -114,7 +117,7 @@ def grasp_lift_hold(
     part: PartTruth,
     grasp: TrueGrasp,
     clearance: float,
-    force: float = GRIPPER.max_force,
+    force: float | None = None,
     hold_time: float = HOLD_TIME,
     seed: int = 0,
     t_wall: float | None = None,
@@ -139,7 +142,7 @@ def grasp_lift_hold(
             **kw,  # type: ignore[arg-type]
         )
 
-    world.open(min(grasp.width + 2 * clearance, GRIPPER.stroke))
+    world.open(min(grasp.width + 2 * clearance, ROBOT.gripper.stroke_m))
     T_pre = _pre_grasp(grasp.T_world_tcp, APPROACH_HEIGHT)
     world.move_tcp_to(_above(T_pre, 0.05), speed=0.5, pos_tol=0.01, rot_tol=0.05)
     world.move_tcp_to(T_pre, speed=0.2)
@@ -265,7 +268,7 @@ def run(n: int | None, seed: int, console: Console) -> SuiteResult:
         "lift_m": LIFT_HEIGHT,
         "hold_s": HOLD_TIME,
         "max_drift_m": MAX_DRIFT,
-        "grip_force_n": GRIPPER.max_force,
+        "grip_force_n": ROBOT.gripper.max_force_n,
         "pipes_in_pile": PIPE_COUNT,
         "failures": {
             label: [

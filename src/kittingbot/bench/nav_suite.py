@@ -5,7 +5,7 @@ its tables moved by up to ±0.15 m and ±5° — with 0–3 workers walking back
 room, a random collision-free start pose and the picking pose of a random container. The robot
 gets its start pose with an error (σ 3 cm, 1°) as an initial estimate, the map of the layout
 (walls and table legs as the scanners see them, table tops as keep-out) and drives with noisy
-scans and drifting odometry only; the arm is tucked inside the footprint (A1 at 170°).
+scans and drifting odometry only; the arm is in its description's tuck pose, inside the footprint.
 
 The workers see the robot and give way to it as people do (``kittingbot.sim.workers.Reaction``:
 they slow down and stop short of the base in their way, after a reaction time); the robot knows
@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 from rich.console import Console
 
 from kittingbot.bench.results import SuiteResult, summary
-from kittingbot.config import apply_overrides, load_scenario
+from kittingbot.config import apply_overrides, load_robot, load_scenario
 from kittingbot.config.schema import Scenario
 from kittingbot.core.errors import InputError
 from kittingbot.core.rng import make_rng, spawn
@@ -54,7 +54,7 @@ from kittingbot.navigation import (
     staging_pose,
 )
 from kittingbot.navigation.picking import PickingPose, picking_poses
-from kittingbot.navigation.records import KMR_LIMITS
+from kittingbot.navigation.records import Footprint, MotionLimits
 from kittingbot.navigation.scenario_map import ScenarioMap, build_scenario_map
 from kittingbot.sim.simulation import Simulation
 from kittingbot.sim.world import build_world
@@ -67,9 +67,10 @@ SUCCESS_XY_M = 0.02
 SUCCESS_YAW_RAD = float(np.deg2rad(1.0))
 START_SIGMA_XY_M = 0.03
 START_SIGMA_YAW_RAD = float(np.deg2rad(1.0))
-TUCK_ARM_DEG = (170.0, 0.0, 0.0, -90.0, 0.0, 90.0, 0.0)
-"""Arm while driving: the home pose turned about A1 so that the forearm and gripper lie over the
-base (inside the footprint, clear of the sensor pole)."""
+ROBOT = load_robot()
+"""The robot the suite measures (the showcase's); its arm drives in its ``tuck`` pose."""
+FOOTPRINT = Footprint.of(ROBOT.base)
+LIMITS = MotionLimits.of(ROBOT.base)
 LAYOUTS = ("showcase", "compact", "showcase_moved", "compact_moved")
 GAVE_WAY_S = 0.5
 
@@ -128,7 +129,7 @@ def optimal_s(ep: Episode, accel: bool = False) -> float:
     """Lower bound (s) of the travel time: the shortest path length at the top speed or the
     turn at the top yaw rate, whichever takes longer (with ``accel``: each from rest to rest
     within the acceleration limits)."""
-    lim = KMR_LIMITS
+    lim = LIMITS
     if accel:
         return max(
             _trapezoid_s(ep.shortest_m, lim.v_max, lim.a_max),
@@ -232,7 +233,8 @@ def run_episode(
 ) -> Episode:
     """Drive from the scenario's start pose to ``goal`` in the twin (noisy sensors) and measure."""
     t_wall = time.perf_counter()
-    sc = apply_overrides(scenario, [f"robot.arm_deg=[{', '.join(map(str, TUCK_ARM_DEG))}]"])
+    tuck = ROBOT.arm.poses_deg["tuck"]
+    sc = apply_overrides(scenario, [f"robot.arm_deg=[{', '.join(map(str, tuck))}]"])
     world = build_world(sc, seed)
     sim = Simulation(world, seed, noise=True)
     smap = build_scenario_map(sc)
@@ -254,7 +256,8 @@ def run_episode(
         cov,
         segments_world=smap.wall_segments,
         circles_world=smap.leg_circles,
-        limits=KMR_LIMITS,
+        footprint=FOOTPRINT,
+        limits=LIMITS,
         planning_grid=smap.planning_grid,
         params=params,
     )
@@ -343,7 +346,14 @@ def draw_problem(k: int, rng: np.random.Generator) -> tuple[str, Scenario, Picki
     if layout.endswith("_moved"):
         sc = move_tables(sc, rng, 0.15, 5.0)
     smap = build_scenario_map(sc, resolution=0.025)
-    probe = Navigator(smap.grid, np.zeros(3), np.eye(3), planning_grid=smap.planning_grid)
+    probe = Navigator(
+        smap.grid,
+        np.zeros(3),
+        np.eye(3),
+        footprint=FOOTPRINT,
+        limits=LIMITS,
+        planning_grid=smap.planning_grid,
+    )
     goals = picking_poses(sc)
     goal = goals[int(rng.integers(len(goals)))]
     for _ in range(20):
@@ -368,7 +378,12 @@ def _warm_up() -> None:
     """Load the numba kernels of planning and localization (timings are of hot code)."""
     smap = build_scenario_map(load_scenario("compact"))
     nav = Navigator(
-        smap.grid, np.array([0.0, 0.0, 0.0]), np.eye(3) * 1e-3, planning_grid=smap.planning_grid
+        smap.grid,
+        np.array([0.0, 0.0, 0.0]),
+        np.eye(3) * 1e-3,
+        footprint=FOOTPRINT,
+        limits=LIMITS,
+        planning_grid=smap.planning_grid,
     )
     plan(nav.static_costmap, np.array([0.0, -0.5, 0.0]), np.array([1.0, 0.5, 1.0]))
 
@@ -417,11 +432,7 @@ def run(n: int | None, seed: int, console: Console) -> SuiteResult:
         "time_ratio_to_optimal_median": summary(ratio)["median"],
         "time_ratio_to_accel_limited_median": summary(trap)["median"],
         "time_ratio_translation_only_median": summary(
-            [
-                e.travel_s / (e.shortest_m / KMR_LIMITS.v_max)
-                for e in ok
-                if np.isfinite(e.shortest_m)
-            ]
+            [e.travel_s / (e.shortest_m / LIMITS.v_max) for e in ok if np.isfinite(e.shortest_m)]
         )["median"],
         "time_ratio_bound_median": summary(
             [optimal_s(e, accel=True) / optimal_s(e) for e in ok if np.isfinite(e.shortest_m)]

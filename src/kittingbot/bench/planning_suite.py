@@ -32,15 +32,9 @@ from numpy.typing import NDArray
 from rich.console import Console
 
 from kittingbot.assets.containers import klt
-from kittingbot.assets.robot import (
-    ARM_JOINTS,
-    BASE_JOINTS,
-    PTSS_CAMERA,
-    PTU_JOINTS,
-    WRIST_CAMERA,
-)
 from kittingbot.bench.results import SuiteResult, summary
 from kittingbot.config import load_scenario
+from kittingbot.config.robot import load_robot
 from kittingbot.core.records import JointTrajectory
 from kittingbot.core.rng import make_rng, spawn
 from kittingbot.core.transforms import T_from_Rt, se2_to_T, transform_points
@@ -65,7 +59,7 @@ from kittingbot.planning import (
 )
 from kittingbot.planning.baselines import solve_rrtconnect, solve_stomp
 from kittingbot.planning.records import PlanResult
-from kittingbot.planning.robots import kmr_iiwa_arm
+from kittingbot.planning.robots import arm_model
 from kittingbot.planning.smto import solve
 from kittingbot.sim.obstacles import parked_clutter_and_person
 from kittingbot.sim.simulation import Simulation
@@ -73,6 +67,9 @@ from kittingbot.sim.trajectory_check import MujocoTrajectoryChecker
 from kittingbot.sim.world import World, build_world
 
 F64 = NDArray[np.float64]
+
+ROBOT = load_robot()
+"""The robot the suite measures (the showcase's)."""
 
 PLANNERS = ("smto", "stomp", "rrtconnect")
 KIT_SLOTS = ("kit_slot_1", "kit_slot_2", "kit_slot_3")
@@ -265,16 +262,17 @@ def _sense(sim: Simulation, arm: RobotModel, q_arm: F64, T_world_base: F64) -> F
     """World points (m, 3) seen by the PTSS sweep and the wrist camera (edge-filtered, every
     ``PIXEL_STRIDE``-th pixel, one per half voxel), robot points removed."""
     pts = []
-    for cam, views in ((PTSS_CAMERA, PTU_VIEWS), (WRIST_CAMERA, ((0.0, 0.0),))):
+    scene, wrist = ROBOT.scene_camera, ROBOT.wrist_camera
+    for cam, views in ((scene, PTU_VIEWS), (wrist, ((0.0, 0.0),))):
         for pan_tilt in views:
-            if cam is PTSS_CAMERA:
-                sim.teleport_joints(PTU_JOINTS, np.asarray(pan_tilt))
+            if cam is scene:
+                sim.teleport_joints(ROBOT.ptu.joints, np.asarray(pan_tilt))
             frame = sim.rgbd(cam.name)
             depth = drop_flying_pixels(frame.depth, EDGE_JUMP)
             p_cam = frame.info.backproject(depth)[::PIXEL_STRIDE, ::PIXEL_STRIDE].reshape(-1, 3)
-            p_cam = p_cam[np.isfinite(p_cam[:, 2]) & (p_cam[:, 2] <= cam.depth_max)]
+            p_cam = p_cam[np.isfinite(p_cam[:, 2]) & (p_cam[:, 2] <= cam.depth_max_m)]
             pts.append(transform_points(frame.T_world_cam, p_cam))
-    sim.teleport_joints(PTU_JOINTS, np.zeros(2))
+    sim.teleport_joints(ROBOT.ptu.joints, np.zeros(2))
     p = np.concatenate(pts)
     # voxels hit by fewer than MIN_VOXEL_POINTS points are sensor artefacts (flying pixels
     # that survived the edge filter, outliers); then one point per half voxel
@@ -326,25 +324,24 @@ def make_scene(
     container = sc.containers[index % len(sc.containers)].name
     pose = picking_pose(sc, container).pose_world
     T_world_base = se2_to_T(*pose)
-    sim.teleport_joints(BASE_JOINTS, pose)
+    sim.teleport_joints(ROBOT.base.joints, pose)
     truth = world.container(container)
     n_clutter = _place_clutter_and_worker(sim, world, container, T_world_base, rng)
-    obs = observation_pose(
-        truth.T_world_box, klt(truth.model), WRIST_CAMERA.info, WRIST_CAMERA.depth_max
-    )
+    wrist = ROBOT.wrist_camera
+    obs = observation_pose(truth.T_world_box, klt(truth.model), wrist.info, wrist.depth_max_m)
     empty = DistanceField.around(np.zeros(3), np.ones(3), 0.5)
-    q_home = np.radians(sc.robot.arm_deg)
+    q_home = sc.robot.arm
     q_obs = _ik_config(arm, q_home, obs.T_world_tcp, T_world_base, empty, rng)
     if q_obs is None:
         return None, f"no IK for the observation pose of {container}"
-    sim.teleport_joints(ARM_JOINTS, q_obs)
+    sim.teleport_joints(ROBOT.arm.joint_names, q_obs)
     points = _sense(sim, arm, q_obs, T_world_base)
     mount = T_world_base @ np.array([0.28, 0.0, 0.0, 1.0])
     lo = np.array([mount[0] - FIELD_HALF_EXTENT[0], mount[1] - FIELD_HALF_EXTENT[1], 0.0])
     hi = np.array([mount[0] + FIELD_HALF_EXTENT[0], mount[1] + FIELD_HALF_EXTENT[1], FIELD_HEIGHT])
     field = DistanceField.around(lo, hi, FIELD_RESOLUTION, FIELD_MAX_DISTANCE)
     field.add_points(points)
-    checker = MujocoTrajectoryChecker(sim.model, sim.data, ARM_JOINTS)
+    checker = MujocoTrajectoryChecker(sim.model, sim.data, ROBOT.arm.joint_names)
     slots = np.stack([sim.T_base_site(site) for site in KIT_SLOTS])
     scene = Scene(
         index, container, T_world_base, field, checker, q_obs, points.shape[0], n_clutter, slots
@@ -502,7 +499,7 @@ def run(n: int | None, seed: int, console: Console) -> SuiteResult:
     t_start = time.perf_counter()
     world = bench_world(seed)
     sim = Simulation(world, seed)
-    arm = kmr_iiwa_arm()
+    arm = arm_model(load_robot())
     rng_scene, rng_plan = spawn(make_rng(seed), 2)
     records: list[ProblemRecord] = []
     skipped: list[str] = []

@@ -32,14 +32,14 @@ from dataclasses import dataclass
 import numpy as np
 from rich.console import Console
 
-from kittingbot.assets.robot import WRIST_CAMERA
 from kittingbot.bench.grasp_suite import HoldTrial, grasp_lift_hold
 from kittingbot.bench.results import SuiteResult, summary
+from kittingbot.config.robot import load_robot
 from kittingbot.core.rng import make_rng, spawn
 from kittingbot.core.transforms import T_from_Rt, invert, rot_z, rotation_angle
 from kittingbot.perception.container_params import DetectorParams
 from kittingbot.perception.containers import detect_containers
-from kittingbot.perception.grasps import Grasp, GraspResult, paper_grasp, plan_grasps
+from kittingbot.perception.grasps import Grasp, GraspParams, GraspResult, paper_grasp, plan_grasps
 from kittingbot.perception.observation import ObservationPose, detection_pose, observation_pose
 from kittingbot.perception.segmentation import PartKind, SegmentationResult, segment_content
 from kittingbot.sim.free_gripper import (
@@ -49,7 +49,12 @@ from kittingbot.sim.free_gripper import (
     pipe_of,
     showcase_insert,
 )
-from kittingbot.sim.wrist_views import CAMERA, WristCamera, WristView, place_tcp
+from kittingbot.sim.wrist_views import WristCamera, WristView, place_tcp
+
+ROBOT = load_robot()
+"""The robot the suite measures (the showcase's)."""
+GRASPS = GraspParams(stroke=ROBOT.gripper.stroke_m)
+"""Grasp settings for its gripper."""
 
 KINDS = ("es1", "es2", "pipe")
 MAX_PIPES = 8
@@ -65,7 +70,6 @@ PRIOR_YAW_ERROR = np.deg2rad(2.0)
 """rad, largest yaw error of that estimate."""
 
 __all__ = [
-    "CAMERA",
     "Observation",
     "SceneOutcome",
     "observe",
@@ -149,7 +153,7 @@ def observe(world: FreeGripperWorld, camera: WristCamera, rng: np.random.Generat
     """Look from above the prior box estimate, detect the box in that wrist frame, move to the
     observation pose of the detected box and take the frame to segment."""
     r_prior, r_noise, r_det = spawn(rng, 3)
-    depth_max = WRIST_CAMERA.depth_max
+    depth_max = ROBOT.wrist_camera.depth_max_m
     prior = prior_box_pose(world.T_world_box, r_prior)
     look = detection_pose(prior, world.container, camera.info, depth_max)
     first = camera.capture(look.T_world_tcp, r_noise)
@@ -231,7 +235,7 @@ def run_scene(seed: int) -> SceneOutcome:
     insert = None if kind == "pipe" else showcase_insert(kind)
     t0, c0 = time.perf_counter(), time.process_time()
     seg = segment_content(frame, ob.T_world_box, world.container, expected, insert)
-    plan: GraspResult = plan_grasps(seg)
+    plan: GraspResult = plan_grasps(seg, GRASPS)
     elapsed, cpu = time.perf_counter() - t0, time.process_time() - c0
     visible, found, fp, owners = score_segments(seg, masks)
     ranked = paper = None
@@ -239,7 +243,7 @@ def run_scene(seed: int) -> SceneOutcome:
         g = plan.grasps[0]
         ranked = execute(world, g, owners[g.segment], seed)
     if kind == "pipe":
-        rule = paper_grasp(seg)
+        rule = paper_grasp(seg, GRASPS)
         if rule.ok:
             fresh = FreeGripperWorld.build(kind, seed, count=count)
             place_tcp(fresh, ob.pose.T_world_tcp)
@@ -275,7 +279,9 @@ def run(n: int | None, seed: int, console: Console) -> SuiteResult:
         ob = observe(warm, camera, make_rng(seed))
     if not ob.failure:
         for kind in (PartKind.SUPPORT, PartKind.PIPE):
-            plan_grasps(segment_content(ob.view.frame, ob.T_world_box, warm.container, kind))
+            plan_grasps(
+                segment_content(ob.view.frame, ob.T_world_box, warm.container, kind), GRASPS
+            )
     outcomes = []
     for k in range(n):
         o = run_scene(seed + k)

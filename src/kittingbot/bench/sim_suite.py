@@ -15,7 +15,7 @@ from rich.console import Console
 from kittingbot.bench.results import SuiteResult, summary
 from kittingbot.config import load_scenario
 from kittingbot.core.records import JointTrajectory
-from kittingbot.sim.simulation import CAMERAS, Simulation
+from kittingbot.sim.simulation import Simulation
 from kittingbot.sim.world import build_world
 
 RTF_SIM_SECONDS = 10.0
@@ -53,7 +53,7 @@ def run(n: int | None, seed: int, console: Console) -> SuiteResult:
     wall = time.perf_counter() - t0
     rtf = RTF_SIM_SECONDS / wall
     frame_ms: dict[str, list[float]] = {}
-    for cam in CAMERAS:
+    for cam in sim.cameras:
         sim.rgbd(cam)  # warm-up (GL context, numba kernels)
         times = []
         for _ in range(FRAMES_PER_CAMERA):

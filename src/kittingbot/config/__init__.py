@@ -11,14 +11,10 @@ from kittingbot.config.loader import (
     load_scenario,
     parse_scenario,
 )
+from kittingbot.config.robot import RobotDescription, builtin_robots, load_robot
 from kittingbot.config.schema import (
-    ARM_HOME_DEG,
-    IIWA_JOINT_LIMITS_DEG,
     KLT_MODELS,
     KLT_NAMES,
-    PTU_PAN_LIMIT_DEG,
-    PTU_TILT_RANGE_DEG,
-    ROBOT_FOOTPRINT_M,
     WORKER_RADIUS_M,
     WORKER_REACH_M,
     BasePose,
@@ -44,13 +40,8 @@ from kittingbot.config.schema import (
 )
 
 __all__ = [
-    "ARM_HOME_DEG",
-    "IIWA_JOINT_LIMITS_DEG",
     "KLT_MODELS",
     "KLT_NAMES",
-    "PTU_PAN_LIMIT_DEG",
-    "PTU_TILT_RANGE_DEG",
-    "ROBOT_FOOTPRINT_M",
     "WORKER_RADIUS_M",
     "WORKER_REACH_M",
     "BasePose",
@@ -66,6 +57,7 @@ __all__ = [
     "Ptu",
     "Reach",
     "Robot",
+    "RobotDescription",
     "Room",
     "Scenario",
     "Sensors",
@@ -73,8 +65,10 @@ __all__ = [
     "Table",
     "Worker",
     "apply_overrides",
+    "builtin_robots",
     "dump_scenario",
     "list_builtin_scenarios",
+    "load_robot",
     "load_scenario",
     "parse_scenario",
     "schema_reference",

@@ -23,7 +23,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 from numpy.typing import NDArray
 
-from kittingbot.assets.robot import WRIST_CAMERA
+from kittingbot.config.robot import load_robot
 from kittingbot.core.records import CameraInfo, JointTrajectory
 from kittingbot.core.transforms import invert, transform_points
 from kittingbot.execution.interface import RobotInterface
@@ -45,7 +45,8 @@ from kittingbot.planning.safety import (
 
 F64 = NDArray[np.float64]
 
-CAMERA = "ptss_rgbd"
+_ROBOT = load_robot()
+CAMERA = _ROBOT.scene_camera.name
 PIXEL_STRIDE = 4
 """Every 4th pixel in each direction is used (19 200 points of a 640 × 480 frame)."""
 EXPLAINED_M = 0.06
@@ -53,11 +54,12 @@ EXPLAINED_M = 0.06
 ROBOT_PADDING_M = 0.09
 """m: points this close to the robot's own collision shapes are the robot (more than a 4 cm
 field's conservative offset plus quantization, ≈ 7 cm, so its own surface never shows)."""
-DEPTH_MAX_M = 3.0
+DEPTH_MAX_M = _ROBOT.scene_camera.depth_max_m
 """m: the PTSS's usable depth range (its spec's ``depth_max``)."""
-CAMERA_DEPTH_MAX_M = {CAMERA: DEPTH_MAX_M, WRIST_CAMERA.name: WRIST_CAMERA.depth_max}
+_WRIST = _ROBOT.wrist_camera
+CAMERA_DEPTH_MAX_M = {CAMERA: DEPTH_MAX_M, _WRIST.name: _WRIST.depth_max_m}
 """m: the usable depth range of each monitoring camera (the wrist D405's ideal range: 0.5 m)."""
-CAMERA_PIXEL_STRIDE = {CAMERA: PIXEL_STRIDE, WRIST_CAMERA.name: 8}
+CAMERA_PIXEL_STRIDE = {CAMERA: PIXEL_STRIDE, _WRIST.name: 8}
 """Pixel stride of each monitoring camera: the wrist camera's every 8th (4 800 points; 1 cm
 apart at 0.5 m, four per field voxel, at a quarter of the cost of robot-point removal)."""
 EDGE_JUMP = 0.05

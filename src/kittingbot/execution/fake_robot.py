@@ -10,16 +10,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from kittingbot.assets.robot import (
-    ARM_JOINTS,
-    ARM_LIMITS,
-    GRIPPER,
-    LASER,
-    LASER_SITES,
-    PTSS_CAMERA,
-    PTU_JOINTS,
-    WRIST_CAMERA,
-)
+from kittingbot.config.robot import RobotDescription, load_robot
 from kittingbot.core.errors import SimulationError
 from kittingbot.core.records import (
     GripperState,
@@ -30,9 +21,9 @@ from kittingbot.core.records import (
     RGBDFrame,
 )
 from kittingbot.core.transforms import se2_compose
+from kittingbot.sensors.laser import laser_model
 
 F64 = NDArray[np.float64]
-CAMERAS = {PTSS_CAMERA.name: PTSS_CAMERA, WRIST_CAMERA.name: WRIST_CAMERA}
 
 
 class FakeRobot:
@@ -44,16 +35,22 @@ class FakeRobot:
         q_arm: F64 | None = None,
         held_width: float | None = None,
         dt: float = 0.01,
+        robot: RobotDescription | None = None,
     ) -> None:
+        """``robot``: the description of the robot faked (default the default robot's)."""
+        self.description = d = robot or load_robot()
+        self._cameras = {c.name: c for c in d.cameras}
+        self._laser = laser_model(d.lasers.model)
         self._t = 0.0
         self._dt = dt
         self._pose = np.zeros(3) if base_pose is None else np.asarray(base_pose, float).copy()
         self._twist = np.zeros(3)
-        self._q = np.zeros(len(ARM_JOINTS)) if q_arm is None else np.asarray(q_arm, float).copy()
+        n = len(d.arm.joints)
+        self._q = np.zeros(n) if q_arm is None else np.asarray(q_arm, float).copy()
         self._traj: JointTrajectory | None = None
         self._t0 = 0.0
-        self._width = GRIPPER.stroke
-        self._width_cmd = GRIPPER.stroke
+        self._width = d.gripper.stroke_m
+        self._width_cmd = d.gripper.stroke_m
         self.held_width = held_width
         self._ptu = np.zeros(2)
 
@@ -78,31 +75,32 @@ class FakeRobot:
 
     def rgbd(self, camera: str) -> RGBDFrame:
         """An empty frame (no returns) with the camera's intrinsics."""
-        info = CAMERAS[camera].info
+        info = self._cameras[camera].info
         color = np.zeros((info.height, info.width, 3), np.uint8)
         depth = np.full((info.height, info.width), np.nan, np.float32)
         return RGBDFrame(color, depth, info, np.eye(4), self._t, camera)
 
     def laser_scans(self) -> list[LaserScan]:
         """Scans without returns."""
-        n = LASER.n_beams
+        p = self._laser
         return [
             LaserScan(
-                np.full(n, np.nan, np.float32),
-                LASER.angle_min,
-                LASER.angular_resolution,
-                LASER.range_min,
-                LASER.range_max,
+                np.full(p.n_beams, np.nan, np.float32),
+                p.angle_min,
+                p.resolution_rad,
+                p.range_min_m,
+                p.range_max_m,
                 np.eye(4),
                 self._t,
                 s,
             )
-            for s in LASER_SITES
+            for s in self.description.lasers.sites
         ]
 
     def arm_state(self) -> JointState:
         """Exact arm positions."""
-        return JointState(ARM_JOINTS, self._q.copy(), np.zeros_like(self._q), self._t)
+        names = self.description.arm.joint_names
+        return JointState(names, self._q.copy(), np.zeros_like(self._q), self._t)
 
     def odometry(self) -> Odometry:
         """Exact base pose (no drift)."""
@@ -112,12 +110,15 @@ class FakeRobot:
         """Opening, and the full grip force while something is held."""
         holding = self._width_cmd <= 0.0 and self.held_width is not None
         return GripperState(
-            self._width, GRIPPER.max_force if holding else 0.0, self._width_cmd <= 0.0, self._t
+            self._width,
+            self.description.gripper.max_force_n if holding else 0.0,
+            self._width_cmd <= 0.0,
+            self._t,
         )
 
     def ptu_state(self) -> JointState:
         """Exact pan-tilt angles."""
-        return JointState(PTU_JOINTS, self._ptu.copy(), np.zeros(2), self._t)
+        return JointState(self.description.ptu.joints, self._ptu.copy(), np.zeros(2), self._t)
 
     def command_base_velocity(self, twist_base: F64) -> None:
         """Body-frame twist, applied exactly."""
@@ -131,10 +132,10 @@ class FakeRobot:
         joint ranges, exceeding the joint speeds)."""
         if not np.all(np.isfinite(trajectory.positions)):
             raise SimulationError("arm trajectory is not finite")
-        q, lim = trajectory.positions, ARM_LIMITS
-        if np.any(q < np.array(lim.lower) - 1e-6) or np.any(q > np.array(lim.upper) + 1e-6):
+        q, arm = trajectory.positions, self.description.arm
+        if np.any(q < arm.lower - 1e-6) or np.any(q > arm.upper + 1e-6):
             raise SimulationError("arm trajectory leaves the joint ranges")
-        if np.any(np.abs(trajectory.velocities) > np.array(lim.max_speed) * 1.001 + 1e-9):
+        if np.any(np.abs(trajectory.velocities) > arm.max_speed * 1.001 + 1e-9):
             raise SimulationError("arm trajectory exceeds the joint speed limits")
         self._traj, self._t0 = trajectory, self._t
 
@@ -146,9 +147,9 @@ class FakeRobot:
         """True once the trajectory's duration has elapsed."""
         return self._traj is None or self._t - self._t0 >= self._traj.duration
 
-    def command_gripper(self, width: float, force: float = GRIPPER.max_force) -> None:
+    def command_gripper(self, width: float, force: float | None = None) -> None:
         """Open to ``width`` m (0 closes)."""
-        self._width_cmd = float(np.clip(width, 0.0, GRIPPER.stroke))
+        self._width_cmd = float(np.clip(width, 0.0, self.description.gripper.stroke_m))
 
     def point_ptu(self, pan: float, tilt: float) -> None:
         """Pan-tilt angles, reached at once."""

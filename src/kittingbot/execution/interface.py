@@ -75,8 +75,9 @@ class RobotInterface(Protocol):
         """True when no arm trajectory is still executing."""
         ...
 
-    def command_gripper(self, width: float, force: float = ...) -> None:
-        """Move the fingers to an opening ``width`` in m (0 closes) with at most ``force`` N."""
+    def command_gripper(self, width: float, force: float | None = None) -> None:
+        """Move the fingers to an opening ``width`` in m (0 closes) with at most ``force`` N
+        (default the gripper's largest)."""
         ...
 
     def point_ptu(self, pan: float, tilt: float) -> None:

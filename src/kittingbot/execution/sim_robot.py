@@ -10,7 +10,6 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
-from kittingbot.assets.robot import GRIPPER
 from kittingbot.core.errors import SimulationError
 from kittingbot.core.records import (
     GripperState,
@@ -91,11 +90,14 @@ class SimRobot:
         """True when the arm has finished its trajectory."""
         return self.sim.arm.done(self.sim.time)
 
-    def command_gripper(self, width: float, force: float = GRIPPER.max_force) -> None:
-        """Fingers to ``width`` m (0 closes) with at most ``force`` N of grip force."""
-        if not GRIPPER.min_force <= force <= GRIPPER.max_force:
+    def command_gripper(self, width: float, force: float | None = None) -> None:
+        """Fingers to ``width`` m (0 closes) with at most ``force`` N of grip force (default the
+        gripper's largest)."""
+        g = self.sim.robot.gripper
+        force = g.max_force_n if force is None else force
+        if not g.min_force_n <= force <= g.max_force_n:
             raise SimulationError(
-                f"grip force {force} N is outside {GRIPPER.min_force}–{GRIPPER.max_force} N"
+                f"grip force {force} N is outside {g.min_force_n}–{g.max_force_n} N"
             )
         self.sim.set_grip_force(force)
         self.sim.gripper.set_target(np.array([width]))

@@ -216,10 +216,9 @@ def _fill_yaw_free(cm: Costmap, region: NDArray[np.bool_]) -> None:
 
 
 def build_costmap(
-    grid: OccupancyGrid, footprint: Footprint | None = None, params: CostmapParams | None = None
+    grid: OccupancyGrid, footprint: Footprint, params: CostmapParams | None = None
 ) -> Costmap:
-    """Inflate ``grid`` for ``footprint`` (default: the KMR base) and tabulate the free yaws."""
-    footprint = footprint or Footprint()
+    """Inflate ``grid`` for ``footprint`` and tabulate the free yaws."""
     params = params or CostmapParams()
     lethal = grid.data >= params.occupied_threshold
     if params.unknown_is_obstacle:

@@ -19,7 +19,6 @@ from kittingbot.core.transforms import se2_compose, wrap_angle
 from kittingbot.navigation.local_planner import footprint_clearance, free_distance, stopping_speed
 from kittingbot.navigation.localization import ScanMatch
 from kittingbot.navigation.records import (
-    KMR_LIMITS,
     BaseCommand,
     CommandMode,
     Footprint,
@@ -188,7 +187,8 @@ def pose_at_edge(
     gap: float,
     along: float = 0.0,
     facing: str = "left",
-    footprint: Footprint | None = None,
+    *,
+    footprint: Footprint,
 ) -> tuple[F64, tuple[float, float]]:
     """Base pose (3,) ``gap`` m outside an obstacle edge (2, 2) (world, m) and the approach
     direction (base frame) that moves into it.
@@ -198,7 +198,7 @@ def pose_at_edge(
     edge's midpoint towards its second point, with its ``facing`` side ("left" or "front")
     parallel to the edge.
     """
-    fp = footprint or Footprint()
+    fp = footprint
     a, b = np.asarray(edge_world, dtype=np.float64)
     t = (b - a) / np.linalg.norm(b - a)
     n = np.array([t[1], -t[0]])  # outward normal: right of a → b
@@ -263,8 +263,9 @@ class DockingController:
         self,
         segments_world: F64,
         circles_world: F64 | None = None,
-        footprint: Footprint | None = None,
-        limits: MotionLimits | None = None,
+        *,
+        footprint: Footprint,
+        limits: MotionLimits,
         params: DockingParams | None = None,
     ) -> None:
         seg = np.asarray(segments_world, dtype=np.float64).reshape(-1, 2, 2)
@@ -273,8 +274,8 @@ class DockingController:
             raise ValueError("docking needs at least one segment or circle to match against")
         self.segments = seg
         self.circles = circ.reshape(-1, 3).astype(np.float64)
-        self.footprint = footprint or Footprint()
-        self.limits = limits or KMR_LIMITS
+        self.footprint = footprint
+        self.limits = limits
         self.params = params or DockingParams()
 
     def refine(

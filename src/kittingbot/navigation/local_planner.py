@@ -24,7 +24,6 @@ from numpy.typing import NDArray
 
 from kittingbot.core.transforms import wrap_angle
 from kittingbot.navigation.records import (
-    KMR_LIMITS,
     BaseCommand,
     CommandMode,
     Footprint,
@@ -132,12 +131,12 @@ class LocalPlanner:
 
     def __init__(
         self,
-        footprint: Footprint | None = None,
-        limits: MotionLimits | None = None,
+        footprint: Footprint,
+        limits: MotionLimits,
         params: LocalPlannerParams | None = None,
     ) -> None:
-        self.footprint = footprint or Footprint()
-        self.limits = limits or KMR_LIMITS
+        self.footprint = footprint
+        self.limits = limits
         self.params = params or LocalPlannerParams()
         self._poses = np.zeros((0, 3))
         self._s = np.zeros(0)

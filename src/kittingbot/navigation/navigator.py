@@ -32,7 +32,6 @@ from kittingbot.navigation.grid import downsample
 from kittingbot.navigation.local_planner import LocalPlanner, LocalPlannerParams
 from kittingbot.navigation.localization import Localizer, LocalizerParams, scan_points_base
 from kittingbot.navigation.records import (
-    KMR_LIMITS,
     BaseCommand,
     CommandMode,
     Footprint,
@@ -114,14 +113,15 @@ class Navigator:
         initial_covariance: F64,
         segments_world: F64 | None = None,
         circles_world: F64 | None = None,
-        footprint: Footprint | None = None,
-        limits: MotionLimits | None = None,
+        *,
+        footprint: Footprint,
+        limits: MotionLimits,
         params: NavigatorParams | None = None,
         planning_grid: OccupancyGrid | None = None,
     ) -> None:
         self.params = p = params or NavigatorParams()
-        self.footprint = footprint or Footprint()
-        self.limits = limits or KMR_LIMITS
+        self.footprint = footprint
+        self.limits = limits
         pgrid = grid if planning_grid is None else planning_grid
         factor = max(1, round(p.planning_resolution / pgrid.resolution))
         self.static_costmap: Costmap = build_costmap(

@@ -15,7 +15,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from kittingbot.assets.robot import ARM_MOUNT_IN_BASE
 from kittingbot.config.schema import Scenario
 from kittingbot.core.errors import InputError
 from kittingbot.navigation.docking import pose_at_edge, segments_from_boxes, staging_pose
@@ -23,9 +22,6 @@ from kittingbot.navigation.records import Footprint
 from kittingbot.navigation.scenario_map import table_boxes
 
 F64 = NDArray[np.float64]
-
-ARM_MOUNT_X_M = ARM_MOUNT_IN_BASE[0]
-"""x of the arm's first axis in the base frame, m (``iiwa_link_0`` of the KMR iiwa MJCF)."""
 
 
 @dataclass(frozen=True)
@@ -91,7 +87,9 @@ def picking_pose(
 ) -> PickingPose:
     """The picking pose for ``container`` (see the module docstring); InputError if no edge of
     its table leaves room for the base."""
-    fp = footprint or Footprint()
+    robot = scenario.robot.description
+    fp = footprint or Footprint.of(robot.base)
+    mount_x = robot.arm.mount_in_base_m[0]  # the arm's first axis in the base frame, m
     c = scenario.container(container)
     names = [t.name for t in scenario.tables]
     k_table = names.index(c.table)
@@ -109,10 +107,10 @@ def picking_pose(
         along = float(np.clip((p_box - mid) @ t, -0.5 * length, 0.5 * length))
         order.append((float((mid - p_box) @ n), along, e))
     for _, along, e in sorted(order, key=lambda o: o[0]):
-        pose, approach = pose_at_edge(e, gap, along, "front", fp)
+        pose, approach = pose_at_edge(e, gap, along, "front", footprint=fp)
         stage = staging_pose(pose, approach, backoff)
         if _fits(scenario, pose, half, k_table) and _fits(scenario, stage, half, k_table):
-            mount = pose[:2] + ARM_MOUNT_X_M * np.array([np.cos(pose[2]), np.sin(pose[2])])
+            mount = pose[:2] + mount_x * np.array([np.cos(pose[2]), np.sin(pose[2])])
             return PickingPose(
                 container,
                 c.table,

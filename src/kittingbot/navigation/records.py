@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from kittingbot.assets.robot import BASE_FOOTPRINT, BASE_LIMITS
+from kittingbot.config.robot import BaseSpec
 
 F64 = NDArray[np.float64]
 I8 = NDArray[np.int8]
@@ -78,12 +78,17 @@ class Footprint:
     """Rectangular base footprint, centred on the base frame origin, x forward.
 
     length along x and width along y in m; ``padding`` in m is added on every side for checks.
-    Default: the KMP 200 omniMove of the robot model, ``kittingbot.assets.robot.BASE_FOOTPRINT``.
+    A robot's is :meth:`of` its base description.
     """
 
-    length: float = BASE_FOOTPRINT[0]
-    width: float = BASE_FOOTPRINT[1]
+    length: float
+    width: float
     padding: float = 0.02
+
+    @classmethod
+    def of(cls, base: BaseSpec, padding: float = 0.02) -> Footprint:
+        """The footprint of a robot's base (its description), grown by ``padding`` m."""
+        return cls(base.footprint_m[0], base.footprint_m[1], padding)
 
     @property
     def half_extents(self) -> tuple[float, float]:
@@ -106,8 +111,8 @@ class Footprint:
 class MotionLimits:
     """Speed and acceleration limits of the holonomic base (base frame).
 
-    v_max m/s (norm of the planar velocity), a_max m/s², w_max rad/s, alpha_max rad/s².
-    The KMR's are :data:`KMR_LIMITS`, the default everywhere.
+    v_max m/s (norm of the planar velocity), a_max m/s², w_max rad/s, alpha_max rad/s². A
+    robot's are :meth:`of` its base description.
     """
 
     v_max: float
@@ -115,14 +120,15 @@ class MotionLimits:
     w_max: float
     alpha_max: float
 
-
-KMR_LIMITS = MotionLimits(
-    v_max=BASE_LIMITS.max_speed,
-    a_max=BASE_LIMITS.max_accel,
-    w_max=BASE_LIMITS.max_yaw_rate,
-    alpha_max=BASE_LIMITS.max_yaw_accel,
-)
-"""The twin's KMR base limits (``kittingbot.assets.robot.BASE_LIMITS``)."""
+    @classmethod
+    def of(cls, base: BaseSpec) -> MotionLimits:
+        """The limits of a robot's base (its description)."""
+        return cls(
+            v_max=base.max_speed_mps,
+            a_max=base.max_accel_mps2,
+            w_max=base.max_yaw_rate_radps,
+            alpha_max=base.max_yaw_accel_radps2,
+        )
 
 
 @dataclass(frozen=True)

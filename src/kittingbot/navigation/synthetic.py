@@ -52,10 +52,9 @@ def grid_from_boxes(
     return mark_boxes(free, centers_xy, sizes_xy, yaws)
 
 
-def kmr_laser_mounts(footprint: Footprint | None = None, inset: float = 0.05) -> tuple[F64, F64]:
-    """``T_base_laser`` (4, 4) of the front-left and rear-right scanners, ``inset`` m inside the
-    corners, 0.2 m above the floor."""
-    fp = footprint or Footprint()
+def corner_laser_mounts(fp: Footprint, inset: float = 0.05) -> tuple[F64, F64]:
+    """``T_base_laser`` (4, 4) of scanners at the front-left and rear-right corners of the
+    footprint, ``inset`` m inside them, 0.2 m above the floor."""
     x, y = 0.5 * fp.length - inset, 0.5 * fp.width - inset
     return (se2_to_T(x, y, np.pi / 4, 0.2), se2_to_T(-x, -y, -3 * np.pi / 4, 0.2))
 

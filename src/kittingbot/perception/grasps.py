@@ -31,7 +31,6 @@ from numpy.typing import NDArray
 
 from kittingbot.assets.containers import ContainerModel
 from kittingbot.assets.parts.cad import PIPE
-from kittingbot.assets.robot import GRIPPER
 from kittingbot.perception.hose_pieces import (
     HeightMap,
     height_map,
@@ -46,8 +45,6 @@ from kittingbot.perception.segmentation import (
 F64 = NDArray[np.float64]
 F32 = NDArray[np.float32]
 
-STROKE = GRIPPER.stroke
-"""m, full opening of the parallel-jaw gripper."""
 PAD_HALF_LENGTH = 0.012
 """m, half the pads' extent along the TCP x (``kmr_iiwa.xml``: pads 24 mm wide)."""
 PAD_HALF_HEIGHT = 0.020
@@ -76,8 +73,10 @@ class GraspParams:
     term reaches 0 (the widest bends sit at ¼ and ¾ of the 380 mm, 95 mm from the middle).
     ``max_lean`` (rad): a support's top plane tilted more than this is not trusted (approach
     straight down). ``max_slope`` (rad): no pipe grasp where the hose axis slopes more.
+    ``stroke``: full opening of the gripper the grasps are for (its robot's description).
     """
 
+    stroke: float
     support_offsets: tuple[float, ...] = (0.0, -0.035, 0.035, -0.05, 0.05)
     support_clearances: tuple[float, ...] = (0.004, 0.003, 0.002)
     pipe_clearances: tuple[float, ...] = (0.010, 0.007, 0.005)
@@ -327,7 +326,7 @@ def _free_clearance(
     """The widest clearance whose fingers are free (None when none is)."""
     for c in clearances:
         opening = width + 2 * (c + p.check_margin)
-        if opening > STROKE:
+        if opening > p.stroke:
             continue
         if not fingers_blocked(hm, container, p_box, closing, opening, pad_bottom_z, p):
             return c
@@ -479,12 +478,11 @@ def _nothing(seg: SegmentationResult) -> GraspResult | None:
     return None
 
 
-def plan_grasps(seg: SegmentationResult, params: GraspParams | None = None) -> GraspResult:
+def plan_grasps(seg: SegmentationResult, p: GraspParams) -> GraspResult:
     """Ranked grasps (best first) for the parts of a segmentation, or why there are none."""
     nothing = _nothing(seg)
     if nothing is not None:
         return nothing
-    p = params or GraspParams()
     assert seg.content is not None
     hm = height_map(seg.content.points_box, seg.content.content, seg.container, p.cell)
     if seg.expected is PartKind.SUPPORT:
@@ -499,7 +497,7 @@ def plan_grasps(seg: SegmentationResult, params: GraspParams | None = None) -> G
     return GraspResult(tuple(cands))
 
 
-def paper_grasp(seg: SegmentationResult, params: GraspParams | None = None) -> GraspResult:
+def paper_grasp(seg: SegmentationResult, p: GraspParams) -> GraspResult:
     """The paper's rule alone (no ranking, no clearance check): pipes at the centroid of the
     highest fitted cylinder, across its axis; supports at the highest cluster's top-section
     centre, across its minor principal axis. Fingers open ``max(pipe_clearances)`` /
@@ -507,7 +505,6 @@ def paper_grasp(seg: SegmentationResult, params: GraspParams | None = None) -> G
     nothing = _nothing(seg)
     if nothing is not None:
         return nothing
-    p = params or GraspParams()
     R_box_world = seg.T_world_box[:3, :3].T
     t_box_world = -R_box_world @ seg.T_world_box[:3, 3]
     zero = GraspTerms(0.0, 0.0, 0.0, 0.0, 0.0)
@@ -562,7 +559,6 @@ def paper_grasp(seg: SegmentationResult, params: GraspParams | None = None) -> G
 __all__ = [
     "PIPE_GRASP_LIFT",
     "PIPE_WEIGHTS",
-    "STROKE",
     "SUPPORT_GRASP_DEPTH",
     "SUPPORT_WEIGHTS",
     "Grasp",

@@ -1,41 +1,38 @@
-"""Planning models of the robots the project ships (built from their MJCF and datasheets)."""
+"""Planning models of a robot from its description (the arm's chain in the MJCF model, the
+datasheet speeds, accelerations and torques, the kit compartments)."""
 
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
 
-from kittingbot.assets.robot import (
-    ARM_LIMITS,
-    BASE_BODY,
-    BASE_JOINTS,
-    KIT_SLOTS,
-    ROBOT_XML,
-    TCP_SITE,
-)
+from kittingbot.config.robot import RobotDescription
 from kittingbot.planning.robot_model import JointLimits, RobotModel, load_mjcf, site_pose
 
-IIWA_TIME_TO_MAX_SPEED = 0.5
-"""Assumption (no datasheet figure): each iiwa joint reaches its maximum speed in 0.5 s, so
-a_max = v_max / 0.5 s (1.5–4.7 rad/s²)."""
 
-
-def kmr_iiwa_arm(margin: float = 0.01) -> RobotModel:
-    """The KMR iiwa's arm from ``kmr_iiwa.xml``: root ``base`` (its planar joints stay outside
-    the chain), tip ``tcp``, datasheet speeds and torques, collision spheres inflated by
-    ``margin`` m; base, pole, PTU and kit boxes are the model's static shapes."""
+def arm_model(robot: RobotDescription, margin: float = 0.01) -> RobotModel:
+    """The robot's arm from its MJCF model: root and tip as the description names them (the
+    base's planar joints stay outside the chain), the datasheet speeds, accelerations and
+    torques, collision spheres inflated by ``margin`` m; the base and what is mounted on it (pole,
+    PTU, kit boxes) are the model's static shapes."""
+    arm = robot.arm
     limits = {
-        name: JointLimits(v, v / IIWA_TIME_TO_MAX_SPEED, t)
-        for name, v, t in zip(
-            ARM_LIMITS.names, ARM_LIMITS.max_speed, ARM_LIMITS.max_torque, strict=True
+        name: JointLimits(float(v), float(a), float(t))
+        for name, v, a, t in zip(
+            arm.joint_names, arm.max_speed, arm.max_accel, arm.max_torque, strict=True
         )
     }
     return load_mjcf(
-        ROBOT_XML, BASE_BODY, TCP_SITE, fixed_joints=BASE_JOINTS, limits=limits, margin=margin
+        robot.model_path,
+        arm.root,
+        arm.tip,
+        fixed_joints=robot.base.joints,
+        limits=limits,
+        margin=margin,
     )
 
 
-def kit_slots_in_base() -> NDArray[np.float64]:
-    """Poses (3, 4, 4) of the kit compartments' inner floor centres (``kit_slot_1..3``) in the
-    base frame, from the robot's description."""
-    return np.stack([site_pose(ROBOT_XML, BASE_BODY, s) for s in KIT_SLOTS])
+def kit_slots_in_base(robot: RobotDescription) -> NDArray[np.float64]:
+    """Poses (k, 4, 4) of the kit compartments' inner floor centres in the base frame, from the
+    robot's MJCF model (the description's ``kit.slots``)."""
+    return np.stack([site_pose(robot.model_path, robot.base.body, s) for s in robot.kit.slots])

@@ -40,6 +40,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from kittingbot.core.errors import InputError
 from kittingbot.core.records import CameraInfo, RGBDFrame
 
 F32 = NDArray[np.float32]
@@ -285,6 +286,17 @@ WRIST_CAMERA = CameraNoiseParams(
     color=ColorNoiseParams(sigma_levels=2.5, exposure_sigma=0.03),
 )
 """Wrist camera: short-range passive stereo after the Intel RealSense D405."""
+
+CAMERA_MODELS: dict[str, CameraNoiseParams] = {p.name: p for p in (PTSS_CAMERA, WRIST_CAMERA)}
+"""The camera noise models a robot description can name."""
+
+
+def camera_model(name: str) -> CameraNoiseParams:
+    """The camera noise model called ``name`` (one line naming the known ones if there is
+    none)."""
+    if name not in CAMERA_MODELS:
+        raise InputError(f"unknown camera noise model '{name}' (known: {', '.join(CAMERA_MODELS)})")
+    return CAMERA_MODELS[name]
 
 
 # ------------------------------------------------------------------------------------------------

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from kittingbot.core.errors import InputError
 from kittingbot.core.records import JointState
 
 F64 = NDArray[np.float64]
@@ -40,6 +41,16 @@ PTU_ENCODER = EncoderParams(step=2.0 * math.pi / 2**14, noise_counts=0.3, veloci
 GRIPPER_ENCODER = EncoderParams(step=1e-4, noise_counts=0.3, velocity_cutoff_hz=20.0)
 CLEAN_ENCODER = EncoderParams(step=0.0, noise_counts=0.0, velocity_cutoff_hz=None)
 """No quantization, no noise, true velocity: output == input."""
+
+ENCODER_MODELS: dict[str, EncoderParams] = {"iiwa": IIWA_ENCODER, "ptu": PTU_ENCODER}
+"""The joint encoder models a robot description can name."""
+
+
+def encoder_model(name: str) -> EncoderParams:
+    """The encoder model called ``name`` (one line naming the known ones if there is none)."""
+    if name not in ENCODER_MODELS:
+        raise InputError(f"unknown encoder model '{name}' (known: {', '.join(ENCODER_MODELS)})")
+    return ENCODER_MODELS[name]
 
 
 def quantize(q: F64, step: float | F64) -> F64:

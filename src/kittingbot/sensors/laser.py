@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from kittingbot.assets.robot import LASER
+from kittingbot.core.errors import InputError
 from kittingbot.core.records import LaserScan
 
 F32 = NDArray[np.float32]
@@ -66,20 +66,32 @@ class LaserParams:
 
 
 SICK_S300 = LaserParams(
-    fov_rad=LASER.fov,
-    resolution_rad=LASER.angular_resolution,
-    range_min_m=LASER.range_min,
-    range_max_m=LASER.range_max,
-    range_sigma_m=LASER.range_sigma,
-    scan_period_s=LASER.scan_period,
+    fov_rad=math.radians(270.0),
+    resolution_rad=math.radians(0.5),
+    range_min_m=0.05,
+    range_max_m=30.0,
+    range_sigma_m=0.02,
+    scan_period_s=0.08,
 )
-"""SICK S300 Expert as mounted on the KMR iiwa: geometry, range and σ from the robot description
-(``kittingbot.assets.robot.LASER``), dropout behaviour from this module."""
+"""SICK S300 Expert: 270°, 0.5° (541 beams), 80 ms scan, 30 m distance-measuring range (its
+datasheet, robots/kmr_iiwa/SOURCES.md [S5]); the 0.05 m minimum range and σ = 20 mm are
+assumptions."""
 
 CLEAN_LASER = LaserParams(
     range_min_m=0.0, range_max_m=math.inf, range_sigma_m=0.0, dark_range_ref_m=math.inf
 )
 """Same geometry, no noise, no dropouts, no range limits: output == input."""
+
+
+LASER_MODELS: dict[str, LaserParams] = {"sick_s300": SICK_S300}
+"""The scanner models a robot description can name."""
+
+
+def laser_model(name: str) -> LaserParams:
+    """The scanner model called ``name`` (one line naming the known ones if there is none)."""
+    if name not in LASER_MODELS:
+        raise InputError(f"unknown laser model '{name}' (known: {', '.join(LASER_MODELS)})")
+    return LASER_MODELS[name]
 
 
 def beam_angles(params: LaserParams) -> F64:

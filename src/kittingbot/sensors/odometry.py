@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from kittingbot.core.errors import InputError
 from kittingbot.core.records import Odometry
 
 F64 = NDArray[np.float64]
@@ -61,6 +62,16 @@ CLEAN_ODOMETRY = OdometryParams(
     bias_sigma=(0.0, 0.0, 0.0),
 )
 """No drift: the odometry pose is the true pose integrated from the true twist."""
+
+ODOMETRY_MODELS: dict[str, OdometryParams] = {"kmp200": KMP200_ODOMETRY}
+"""The odometry drift models a robot description can name."""
+
+
+def odometry_model(name: str) -> OdometryParams:
+    """The odometry model called ``name`` (one line naming the known ones if there is none)."""
+    if name not in ODOMETRY_MODELS:
+        raise InputError(f"unknown odometry model '{name}' (known: {', '.join(ODOMETRY_MODELS)})")
+    return ODOMETRY_MODELS[name]
 
 
 def wrap_angle(a: float) -> float:

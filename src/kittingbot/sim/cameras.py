@@ -22,6 +22,15 @@ F64 = NDArray[np.float64]
 MJCAM_TO_OPTICAL = np.diag([1.0, -1.0, -1.0, 1.0])
 
 
+def principal_pixel(info: CameraInfo) -> tuple[float, float]:
+    """MJCF ``principalpixel`` (px) that renders the principal point at (``cx``, ``cy``).
+
+    Measured on MuJoCo 4.0.1's renderer: with pixel centres at integer coordinates (OpenCV), the
+    optical axis lands at ((w − 1)/2 − ppx, (h − 1)/2 − ppy).
+    """
+    return ((info.width - 1) / 2.0 - info.cx, (info.height - 1) / 2.0 - info.cy)
+
+
 def camera_info(model: mujoco.MjModel, camera: str) -> CameraInfo:
     """Pinhole intrinsics of a named camera, from its compiled resolution and intrinsics/fovy."""
     cid = camera_id(model, camera)

@@ -11,7 +11,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from kittingbot.assets.robot import BaseLimits
+from kittingbot.config.robot import BaseSpec
 from kittingbot.core.errors import SimulationError
 from kittingbot.core.records import JointTrajectory
 
@@ -33,15 +33,13 @@ def check_finite(name: str, value: F64 | float) -> None:
 
 
 class BaseController:
-    """Body-frame velocity commands (vx, vy, wz) → world-frame joint velocity servos."""
+    """Body-frame velocity commands (vx, vy, wz) → world-frame joint velocity servos of the
+    base's planar joints (its description's), within its speed and acceleration limits."""
 
-    JOINTS = ("base_x", "base_y", "base_yaw")
-    ACTUATORS = ("base_vx", "base_vy", "base_wz")
-
-    def __init__(self, model: mujoco.MjModel, limits: BaseLimits) -> None:
-        self.limits = limits
-        self._act = _ids(model, mujoco.mjtObj.mjOBJ_ACTUATOR, self.ACTUATORS)
-        jnt = _ids(model, mujoco.mjtObj.mjOBJ_JOINT, self.JOINTS)
+    def __init__(self, model: mujoco.MjModel, base: BaseSpec) -> None:
+        self.base = base
+        self._act = _ids(model, mujoco.mjtObj.mjOBJ_ACTUATOR, base.actuators)
+        jnt = _ids(model, mujoco.mjtObj.mjOBJ_JOINT, base.joints)
         self._qadr = model.jnt_qposadr[jnt]
         self.command = np.zeros(3)
         self.twist = np.zeros(3)  # current ramped body-frame twist
@@ -52,20 +50,20 @@ class BaseController:
         check_finite("base velocity", twist)
         v = twist[:2]
         speed = float(np.linalg.norm(v))
-        if speed > self.limits.max_speed:
-            v = v * (self.limits.max_speed / speed)
-        wz = float(np.clip(twist[2], -self.limits.max_yaw_rate, self.limits.max_yaw_rate))
+        if speed > self.base.max_speed_mps:
+            v = v * (self.base.max_speed_mps / speed)
+        wz = float(np.clip(twist[2], -self.base.max_yaw_rate_radps, self.base.max_yaw_rate_radps))
         self.command = np.array([v[0], v[1], wz])
 
     def update(self, data: mujoco.MjData, dt: float) -> None:
         """Ramp toward the command within the acceleration limits and write the servo targets."""
         dv = self.command[:2] - self.twist[:2]
         n = float(np.linalg.norm(dv))
-        step = self.limits.max_accel * dt
+        step = self.base.max_accel_mps2 * dt
         self.twist[:2] += dv if n <= step else dv * (step / n)
         dw = self.command[2] - self.twist[2]
         self.twist[2] += float(
-            np.clip(dw, -self.limits.max_yaw_accel * dt, self.limits.max_yaw_accel * dt)
+            np.clip(dw, -self.base.max_yaw_accel_radps2 * dt, self.base.max_yaw_accel_radps2 * dt)
         )
         yaw = float(data.qpos[self._qadr[2]])
         c, s = np.cos(yaw), np.sin(yaw)

@@ -8,7 +8,7 @@ body gets a free joint and is welded to a mocap body with a soft weld (``FreeGri
 it follows commanded poses compliantly, like the stiff but not rigid arm, and contacts stay
 bounded. Motions are straight Cartesian segments of the TCP at a limited speed; the fingers are
 driven as on the robot: a position servo on the opening width whose force limit is the grip
-force, its set-point ramped at ``GRIPPER.max_speed``.
+force, its set-point ramped at the gripper's ``max_speed_mps``.
 
 Grasp feedback (:func:`classify_grip`) uses only what the real gripper reports (width, force).
 ``holds(part)``, ``approach_obstacles`` and the ground-truth grasps (:func:`support_grasp`,
@@ -34,15 +34,8 @@ from numpy.typing import NDArray
 
 from kittingbot.assets.containers import SUPPORT_INSERT, ContainerModel, SlotInsert, klt
 from kittingbot.assets.parts.cad import PIPE, SUPPORTS
-from kittingbot.assets.robot import (
-    FINGER_JOINTS,
-    GRIPPER,
-    GRIPPER_ACTUATOR,
-    GRIPPER_BODY,
-    ROBOT_XML,
-    TCP_SITE,
-)
 from kittingbot.config import load_scenario
+from kittingbot.config.robot import DEFAULT_ROBOT, load_robot
 from kittingbot.core.errors import InputError, SimulationError
 from kittingbot.core.records import GripperState
 from kittingbot.core.rng import make_rng, spawn
@@ -96,7 +89,7 @@ class FreeGripperParams:
     (10 N) and ≈ 8·10³ N·m/rad (1 N·m). That wrist is stiffer than the iiwa's (wrist servos kp
     165–400 N·m/rad in ``kmr_iiwa.xml``): the suite tests the fingers' grip, not arm compliance.
     ``timestep`` (s) of the test world (the robot's 2 ms); ``settle_time`` (s) held at the end
-    of a motion segment.
+    of a motion segment. ``robot``: the robot description whose gripper is taken.
     """
 
     weld_solref: tuple[float, float] = (0.01, 1.0)
@@ -105,6 +98,7 @@ class FreeGripperParams:
     arm_inertia: float = 0.03
     timestep: float = 0.002
     settle_time: float = 0.1
+    robot: str = DEFAULT_ROBOT
 
 
 @dataclass(frozen=True)
@@ -200,8 +194,9 @@ def _new_spec(timestep: float) -> mujoco.MjSpec:
 
 
 def _attach_gripper(spec: mujoco.MjSpec, T_world_gripper: F64, params: FreeGripperParams) -> None:
-    robot = mujoco.MjSpec.from_file(str(ROBOT_XML))
-    gripper = spec.worldbody.add_frame().attach_body(robot.body(GRIPPER_BODY))
+    description = load_robot(params.robot)
+    robot = mujoco.MjSpec.from_file(str(description.model_path))
+    gripper = spec.worldbody.add_frame().attach_body(robot.body(description.gripper.body))
     gripper.pos = T_world_gripper[:3, 3]
     gripper.quat = R_to_quat(T_world_gripper[:3, :3])
     gripper.add_freejoint(name="gripper_free")
@@ -221,7 +216,7 @@ def _attach_gripper(spec: mujoco.MjSpec, T_world_gripper: F64, params: FreeGripp
         type=mujoco.mjtEq.mjEQ_WELD,
         objtype=mujoco.mjtObj.mjOBJ_BODY,
         name1="gripper_target",
-        name2=GRIPPER_BODY,
+        name2=description.gripper.body,
         solref=list(params.weld_solref),
         solimp=[*params.weld_solimp, 0.5, 2.0],
     )
@@ -248,18 +243,20 @@ class FreeGripperWorld:
         self.model, self.data, self.params = model, data, params
         self.parts, self.T_world_box, self.container = parts, T_world_box, container
         self.pipes, self.settle_report = pipes, settle_report
-        self._act = model.actuator(GRIPPER_ACTUATOR).id
-        self._finger_adr = [int(model.jnt_qposadr[model.joint(j).id]) for j in FINGER_JOINTS]
+        robot = load_robot(params.robot)
+        self.gripper = g = robot.gripper
+        self._act = model.actuator(g.actuator).id
+        self._finger_adr = [int(model.jnt_qposadr[model.joint(j).id]) for j in g.finger_joints]
         self._mocap = int(model.body_mocapid[model.body("gripper_target").id])
-        self._gripper_body = model.body(GRIPPER_BODY).id
-        self._tcp = model.site(TCP_SITE).id
+        self._gripper_body = model.body(g.body).id
+        self._tcp = model.site(robot.arm.tip).id
         self._pads = (model.geom("finger_left_pad").id, model.geom("finger_right_pad").id)
         self.T_gripper_tcp = T_from_Rt(
             quat_to_R(model.site_quat[self._tcp]), model.site_pos[self._tcp].copy()
         )
         self.target_width = self._width()
         self.setpoint = self.target_width
-        self.commanded_force = GRIPPER.max_force
+        self.commanded_force = g.max_force_n
         self._width_rate = 0.0
 
     # ------------------------------------------------------------------ building
@@ -292,7 +289,8 @@ class FreeGripperWorld:
         T_world_tcp = T_world_box @ T_from_Rt(
             np.diag([1.0, -1.0, -1.0]), np.array([0, 0, PARK_HEIGHT])
         )
-        tcp_z = GRIPPER.tcp_from_flange
+        gripper = load_robot(params.robot).gripper
+        tcp_z = gripper.tcp_from_flange_m
         _attach_gripper(spec, T_world_tcp @ invert(_T_translate(0, 0, tcp_z)), params)
         pipes: list[simparts.PipeHandle] = []
         names: list[str] = []
@@ -324,9 +322,9 @@ class FreeGripperWorld:
         if pipes:
             simparts.set_pipe_dof_lengths(model, pipes)
         data = mujoco.MjData(model)
-        data.ctrl[model.actuator(GRIPPER_ACTUATOR).id] = GRIPPER.stroke
-        for j in FINGER_JOINTS:
-            data.qpos[model.jnt_qposadr[model.joint(j).id]] = GRIPPER.stroke / 2
+        data.ctrl[model.actuator(gripper.actuator).id] = gripper.stroke_m
+        for j in gripper.finger_joints:
+            data.qpos[model.jnt_qposadr[model.joint(j).id]] = gripper.stroke_m / 2
         mujoco.mj_forward(model, data)
         if pipes:
             simparts.pile_pipes(model, data, pipes, T_world_box, box, rng_parts)
@@ -348,7 +346,7 @@ class FreeGripperWorld:
     def _step_once(self) -> None:
         dt = self.model.opt.timestep
         w0 = self._width()
-        max_step = GRIPPER.max_speed * dt
+        max_step = self.gripper.max_speed_mps * dt
         self.setpoint += float(np.clip(self.target_width - self.setpoint, -max_step, max_step))
         self.data.ctrl[self._act] = self.setpoint
         mujoco.mj_step(self.model, self.data)
@@ -424,7 +422,7 @@ class FreeGripperWorld:
         """Finger opening (m) and grip force (N, ≥ 0), as the robot's ``gripper_state``."""
         width = self._width()
         force = float(abs(self.data.actuator_force[self._act]))
-        closed = bool(self.target_width < width + 1e-4 and force > GRIPPER.min_force)
+        closed = bool(self.target_width < width + 1e-4 and force > self.gripper.min_force_n)
         return GripperState(width, force, closed, float(self.data.time))
 
     def feedback(self) -> GripFeedback:
@@ -433,14 +431,17 @@ class FreeGripperWorld:
             self.gripper_state(), self.commanded_force, self._width_rate, self.target_width
         )
 
-    def close(self, force: float = GRIPPER.max_force, timeout: float = 1.0) -> GripFeedback:
-        """Close with grip ``force`` (N, within the gripper's range) until the fingers stop.
+    def close(self, force: float | None = None, timeout: float = 1.0) -> GripFeedback:
+        """Close with grip ``force`` (N, within the gripper's range; default its largest) until
+        the fingers stop.
 
         Returns the feedback once the fingers stand still (or after ``timeout`` s).
         """
-        if not GRIPPER.min_force <= force <= GRIPPER.max_force:
+        g = self.gripper
+        force = g.max_force_n if force is None else force
+        if not g.min_force_n <= force <= g.max_force_n:
             raise SimulationError(
-                f"grip force {force} N is outside {GRIPPER.min_force}–{GRIPPER.max_force} N"
+                f"grip force {force} N is outside {g.min_force_n}–{g.max_force_n} N"
             )
         self.commanded_force = float(force)
         self.model.actuator_forcerange[self._act] = (-force, force)
@@ -453,9 +454,11 @@ class FreeGripperWorld:
                 break
         return self.feedback()
 
-    def open(self, width: float = GRIPPER.stroke, timeout: float = 1.0) -> GripperState:
-        """Open to ``width`` (m, clipped to the stroke) and wait until reached (or ``timeout``)."""
-        self.target_width = float(np.clip(width, 0.0, GRIPPER.stroke))
+    def open(self, width: float | None = None, timeout: float = 1.0) -> GripperState:
+        """Open to ``width`` (m, clipped to the stroke; default the full stroke) and wait until
+        reached (or ``timeout``)."""
+        stroke = self.gripper.stroke_m
+        self.target_width = float(np.clip(stroke if width is None else width, 0.0, stroke))
         t0 = self.data.time
         while self.data.time - t0 < timeout:
             self.step(0.02)

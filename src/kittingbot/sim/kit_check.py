@@ -8,7 +8,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from kittingbot.assets.robot import KIT_BOXES, KLT_FLOOR_BELOW_RIM, KLT_OUTER
 from kittingbot.core.transforms import invert, transform_points
 from kittingbot.sim.simulation import Simulation
 from kittingbot.sim.world import World
@@ -41,8 +40,9 @@ def _part_centre(sim: Simulation, world: World, body: str) -> F64:
 
 def part_truths(sim: Simulation, world: World) -> tuple[PartTruth, ...]:
     """Every part of the world with the kit compartment it lies in now (0: none)."""
-    boxes = [invert(sim.body_pose(b)) for b in KIT_BOXES]
-    half = np.array(KLT_OUTER[:2]) / 2
+    kit = world.robot.kit
+    boxes = [invert(sim.body_pose(b)) for b in kit.boxes]
+    half = np.array(kit.outer_m[:2]) / 2
     out = []
     for c in world.containers:
         for body in c.part_bodies:
@@ -51,7 +51,7 @@ def part_truths(sim: Simulation, world: World) -> tuple[PartTruth, ...]:
             for k, T_box_world in enumerate(boxes, start=1):
                 q = transform_points(T_box_world, p[None])[0]
                 inside = bool(np.all(np.abs(q[:2]) <= half))
-                if inside and -KLT_FLOOR_BELOW_RIM - 0.02 <= q[2] <= ABOVE_RIM_M:
+                if inside and -kit.floor_below_rim_m - 0.02 <= q[2] <= ABOVE_RIM_M:
                     slot = k
             out.append(PartTruth(body, c.part_kind, c.name, slot, p))
     return tuple(out)
@@ -59,7 +59,7 @@ def part_truths(sim: Simulation, world: World) -> tuple[PartTruth, ...]:
 
 def kit_contents(sim: Simulation, world: World) -> dict[int, tuple[str, ...]]:
     """Part kinds per kit compartment (1-based), from the twin's ground truth."""
-    contents: dict[int, list[str]] = {k: [] for k in range(1, len(KIT_BOXES) + 1)}
+    contents: dict[int, list[str]] = {k: [] for k in range(1, len(world.robot.kit.boxes) + 1)}
     for t in part_truths(sim, world):
         if t.kit_slot:
             contents[t.kit_slot].append(t.kind)

@@ -15,20 +15,6 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from kittingbot.assets.robot import (
-    ARM_ACTUATORS,
-    ARM_JOINTS,
-    ARM_LIMITS,
-    BASE_LIMITS,
-    FINGER_JOINTS,
-    GRIPPER,
-    GRIPPER_ACTUATOR,
-    LASER_SITES,
-    PTSS_CAMERA,
-    PTU_JOINTS,
-    PTU_LIMITS,
-    WRIST_CAMERA,
-)
 from kittingbot.core.errors import SimulationError
 from kittingbot.core.records import (
     GripperState,
@@ -55,7 +41,6 @@ from kittingbot.sim.workers import Workers
 from kittingbot.sim.world import World
 
 F64 = NDArray[np.float64]
-CAMERAS = {PTSS_CAMERA.name: PTSS_CAMERA, WRIST_CAMERA.name: WRIST_CAMERA}
 
 
 @dataclass(frozen=True)
@@ -97,40 +82,43 @@ class Simulation:
             self.model.opt.timestep = sc.sim.timestep_s
         rng_cam, rng_laser, rng_odom, rng_enc = spawn(make_rng(seed), 4)
         self._rng_cam, self._rng_laser = rng_cam, rng_laser
-        self.base = BaseController(self.model, BASE_LIMITS)
+        robot = self.robot = world.robot
+        self.cameras = {c.name: c for c in robot.cameras}
+        self._camera_noise = {c.name: depth_noise.camera_model(c.noise) for c in robot.cameras}
+        self.base = BaseController(self.model, robot.base)
         self.arm = ArmController(
-            self.model, ARM_JOINTS, ARM_ACTUATORS, np.asarray(ARM_LIMITS.max_speed)
+            self.model, robot.arm.joint_names, robot.arm.actuators, robot.arm.max_speed
         )
         self.arm.hold(self.arm.position(self.data))
+        g = robot.gripper
         self.gripper = PositionServos(
-            self.model,
-            (GRIPPER_ACTUATOR,),
-            np.array([GRIPPER.max_speed]),
-            np.array([GRIPPER.stroke]),
+            self.model, (g.actuator,), np.array([g.max_speed_mps]), np.array([g.stroke_m])
         )
+        ptu = robot.ptu.joints
         self.ptu = PositionServos(
-            self.model, PTU_JOINTS, np.asarray(PTU_LIMITS.max_speed), self._qpos(PTU_JOINTS)
+            self.model, ptu, np.asarray(robot.ptu.max_speed_radps), self._qpos(ptu)
         )
-        self.workers = Workers(self.model, list(world.workers))
+        self.workers = Workers(self.model, list(world.workers), robot.base)
         self.workers.update(self.data, 0.0)
-        self._gripper_act = self.model.actuator(GRIPPER_ACTUATOR).id
-        self._finger_adr = [self.model.jnt_qposadr[self.model.joint(j).id] for j in FINGER_JOINTS]
-        self._laser_params = laser.SICK_S300 if self.noise else laser.CLEAN_LASER
+        self._gripper_act = self.model.actuator(g.actuator).id
+        self._finger_adr = [self.model.jnt_qposadr[self.model.joint(j).id] for j in g.finger_joints]
+        scanner = laser.laser_model(robot.lasers.model)
+        self._laser_params = scanner if self.noise else laser.CLEAN_LASER
         self._lasers = [
-            LaserCaster(
-                self.model, s, laser.beam_angles(laser.SICK_S300), laser.SICK_S300.range_max_m
-            )
-            for s in LASER_SITES
+            LaserCaster(self.model, s, laser.beam_angles(scanner), scanner.range_max_m)
+            for s in robot.lasers.sites
         ]
         self._odom = odometry.OdometryModel(
-            odometry.KMP200_ODOMETRY if self.noise else odometry.CLEAN_ODOMETRY, rng_odom
+            odometry.odometry_model(robot.base.odometry) if self.noise else odometry.CLEAN_ODOMETRY,
+            rng_odom,
         )
         self._odom.reset(self.base.true_pose(self.data))
         self._last_odom = Odometry(self._odom.pose.copy(), np.zeros(3), 0.0)
-        arm_enc = encoders.IIWA_ENCODER if self.noise else encoders.CLEAN_ENCODER
-        ptu_enc = encoders.PTU_ENCODER if self.noise else encoders.CLEAN_ENCODER
-        self._arm_enc = encoders.EncoderModel(ARM_JOINTS, arm_enc, rng_enc)
-        self._ptu_enc = encoders.EncoderModel(PTU_JOINTS, ptu_enc, rng_enc)
+        clean = encoders.CLEAN_ENCODER
+        arm_enc = encoders.encoder_model(robot.arm.encoders) if self.noise else clean
+        ptu_enc = encoders.encoder_model(robot.ptu.encoders) if self.noise else clean
+        self._arm_enc = encoders.EncoderModel(robot.arm.joint_names, arm_enc, rng_enc)
+        self._ptu_enc = encoders.EncoderModel(ptu, ptu_enc, rng_enc)
         self._renderer: CameraRenderer | None = None
         self._material_lut = material_lut(self.model)
         self._robot_geoms = self._robot_geom_mask()
@@ -182,20 +170,17 @@ class Simulation:
         """The camera's frame now, through its noise model; ``T_world_cam`` is the camera's true
         pose (:class:`~kittingbot.execution.sim_robot.SimRobot` replaces it by the robot's own
         estimate)."""
-        spec = CAMERAS.get(camera)
-        if spec is None:
-            raise SimulationError(f"unknown camera '{camera}' (known: {', '.join(CAMERAS)})")
+        if camera not in self.cameras:
+            known = ", ".join(self.cameras)
+            raise SimulationError(f"unknown camera '{camera}' (known: {known})")
         clean = self.render_clean(camera, segmentation=self.noise)
         info = self.camera_info(camera)
         color, depth = clean.color, clean.depth
         if self.noise:
             assert clean.object_id is not None
             material = self._material_lut[clean.object_id + 1]
-            params = (
-                depth_noise.PTSS_CAMERA if camera == PTSS_CAMERA.name else depth_noise.WRIST_CAMERA
-            )
             color, depth = depth_noise.corrupt_rgbd(
-                color, depth, info, self._rng_cam, params, material
+                color, depth, info, self._rng_cam, self._camera_noise[camera], material
             )
         T = T_world_optical(self.data, camera_id(self.model, camera))
         return RGBDFrame(color, depth, info, T, self.time, camera)
@@ -228,7 +213,8 @@ class Simulation:
 
     def ptu_state(self) -> JointState:
         """Pan-tilt encoders."""
-        return self._ptu_enc.read(self._qpos(PTU_JOINTS), self.time, self._qvel(PTU_JOINTS))
+        ptu = self.robot.ptu.joints
+        return self._ptu_enc.read(self._qpos(ptu), self.time, self._qvel(ptu))
 
     def odometry(self) -> Odometry:
         """Wheel odometry (drifts when noise is on)."""
@@ -238,7 +224,9 @@ class Simulation:
         """Finger opening (m) and grip force (N, ≥ 0)."""
         width = float(sum(self.data.qpos[a] for a in self._finger_adr))
         force = float(abs(self.gripper.force(self.data)[0]))
-        closed = bool(self.gripper.target[0] < width + 1e-4 and force > GRIPPER.min_force)
+        closed = bool(
+            self.gripper.target[0] < width + 1e-4 and force > self.robot.gripper.min_force_n
+        )
         return GripperState(width, force, closed, self.time)
 
     # ------------------------------------------------------------------ ground truth
@@ -278,7 +266,7 @@ class Simulation:
             self.data.qvel[self.model.jnt_dofadr[j.id]] = 0.0
         mujoco.mj_forward(self.model, self.data)
         self.arm.hold(self.arm.position(self.data))
-        self.ptu.target = self.ptu.setpoint = self._qpos(PTU_JOINTS)
+        self.ptu.target = self.ptu.setpoint = self._qpos(self.robot.ptu.joints)
 
     def move_mocap(self, body: str, pos: F64, quat: F64 | None = None) -> None:
         """Place a mocap body (a worker, an obstacle) — tests and benchmarks only."""

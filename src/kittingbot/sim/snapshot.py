@@ -14,7 +14,7 @@ from rich.table import Table
 
 from kittingbot.config import Scenario
 from kittingbot.sensors.frame_io import write_rgbd, write_scan
-from kittingbot.sim.simulation import CAMERAS, Simulation
+from kittingbot.sim.simulation import Simulation
 from kittingbot.sim.views import render_top_view, render_view
 from kittingbot.sim.world import build_world
 
@@ -48,7 +48,7 @@ class SnapshotReport:
 def snapshot(sim: Simulation, out_dir: Path, report: SnapshotReport) -> None:
     """Write every sensor's current reading into ``out_dir`` and summarize it in ``report``."""
     out_dir.mkdir(parents=True, exist_ok=True)
-    for cam in CAMERAS:
+    for cam in sim.cameras:
         frame = sim.rgbd(cam)
         paths = write_rgbd(frame, out_dir, cam)
         report.files += list(paths.values())

@@ -36,19 +36,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from kittingbot.assets.parts.cad import PIPE, SUPPORTS, SupportSpec, mesh_path, support_mesh
-from kittingbot.assets.robot import (
-    FINGER_JOINTS,
-    GRIPPER,
-    ROBOT_XML,
-    TCP_SITE,
-    mujoco_principal_pixel,
-)
-from kittingbot.assets.robot import PTSS_CAMERA as PTSS_SPEC
+from kittingbot.config.robot import DEFAULT_ROBOT, load_robot
 from kittingbot.core.errors import InputError
 from kittingbot.core.records import CameraInfo, RGBDFrame
 from kittingbot.core.transforms import R_to_quat, T_from_Rt, invert, rot_x, rot_y, rot_z
 from kittingbot.sensors import depth_noise
-from kittingbot.sim.cameras import CameraRenderer, T_world_optical, camera_id
+from kittingbot.sim.cameras import CameraRenderer, T_world_optical, camera_id, principal_pixel
 from kittingbot.sim.outlier_shapes import OutlierShape, outlier_mesh
 from kittingbot.sim.parts import METAL_LOOK, METAL_MATERIAL, RUBBER_LOOK, RUBBER_MATERIAL
 
@@ -136,10 +129,10 @@ def _support_grasp(spec: SupportSpec, rng: np.random.Generator) -> tuple[F64, fl
     return swing @ invert(T_part_tcp), float(width)
 
 
-def _shape_grasp(shape: OutlierShape, rng: np.random.Generator) -> tuple[F64, float]:
+def _shape_grasp(shape: OutlierShape, rng: np.random.Generator, stroke: float) -> tuple[F64, float]:
     """A top grasp across the top section of a procedural outlier (fingers along y), at a
     random offset along it, 8–20 mm deep, with the supports' swing; returns ``T_tcp_part`` and
-    the finger opening (≤ the gripper's stroke)."""
+    the finger opening (≤ the gripper's ``stroke``, m)."""
     x_lo, x_hi, y_lo, y_hi, z_top = _top_section(shape)
     x = (x_lo + x_hi) / 2 + rng.uniform(-0.3, 0.3) * (x_hi - x_lo)
     depth = rng.uniform(0.008, 0.02)
@@ -148,7 +141,7 @@ def _shape_grasp(shape: OutlierShape, rng: np.random.Generator) -> tuple[F64, fl
     swing = T_from_Rt(rot_y(rng.uniform(-SWING_MAX, SWING_MAX)) @ rot_z(rng.normal(0, 0.03)), 0 * p)
     if rng.random() < 0.5:
         swing = swing @ T_from_Rt(rot_z(np.pi), 0 * p)
-    width = min(y_hi - y_lo + rng.uniform(-0.001, 0.001), GRIPPER.stroke)
+    width = min(y_hi - y_lo + rng.uniform(-0.001, 0.001), stroke)
     return swing @ invert(T_part_tcp), float(width)
 
 
@@ -179,8 +172,10 @@ def sample_view(
     shape: str,
     rng: np.random.Generator,
     specs: Mapping[str, SupportSpec | OutlierShape] | None = None,
+    robot: str = DEFAULT_ROBOT,
 ) -> ViewParams:
-    """Random view of ``shape`` ("es1", "es2", "pipe" or a distractor code in ``specs``)."""
+    """Random view of ``shape`` ("es1", "es2", "pipe" or a distractor code in ``specs``) held by
+    the gripper of the ``robot`` description."""
     all_specs: dict[str, SupportSpec | OutlierShape] = {**SUPPORTS, **(specs or {})}
     spec = all_specs.get(shape)
     if shape == "pipe":
@@ -188,7 +183,7 @@ def sample_view(
     elif isinstance(spec, SupportSpec):
         T_tcp_part, width = _support_grasp(spec, rng)
     elif isinstance(spec, OutlierShape):
-        T_tcp_part, width = _shape_grasp(spec, rng)
+        T_tcp_part, width = _shape_grasp(spec, rng, load_robot(robot).gripper.stroke_m)
     else:
         raise InputError(f"unknown shape {shape!r}; known: pipe, {', '.join(all_specs)}")
     tilt = rng.uniform(0.0, TILT_MAX)
@@ -270,8 +265,12 @@ class VariantScene:
     CAMERA = "variant_cam"
 
     def __init__(
-        self, distractors: tuple[SupportSpec | OutlierShape, ...] = (), window_px: int = WINDOW_PX
+        self,
+        distractors: tuple[SupportSpec | OutlierShape, ...] = (),
+        window_px: int = WINDOW_PX,
+        robot: str = DEFAULT_ROBOT,
     ) -> None:
+        self.robot = load_robot(robot)
         self.distractors = {s.code: s for s in distractors}
         self.window_px = window_px
         with warnings.catch_warnings():  # names are kept as in the robot MJCF on purpose
@@ -282,11 +281,10 @@ class VariantScene:
         self._mocap = {
             m.body(i).name: int(m.body_mocapid[i]) for i in range(m.nbody) if m.body_mocapid[i] >= 0
         }
-        self._qadr = {
-            j: int(m.jnt_qposadr[m.joint(j).id])
-            for j in ("iiwa_joint_6", "iiwa_joint_7", *FINGER_JOINTS)
-        }
-        self._tcp = m.site(TCP_SITE).id
+        self._wrist = self.robot.arm.joint_names[-2:]
+        fingers = self.robot.gripper.finger_joints
+        self._qadr = {j: int(m.jnt_qposadr[m.joint(j).id]) for j in (*self._wrist, *fingers)}
+        self._tcp = m.site(self.robot.arm.tip).id
         self._shape_geom = {
             name: m.geom(f"shape_{name}_visual").id for name in (*_KNOWN_SHAPES, *self.distractors)
         }
@@ -302,7 +300,7 @@ class VariantScene:
         each view renders a sub-window of it (:meth:`window_info`)."""
         n = self.window_px
         c = (n - 1) / 2.0
-        i = PTSS_SPEC.info
+        i = self.robot.scene_camera.info
         return CameraInfo(n, n, i.fx, i.fy, c, c)
 
     def _build(self) -> mujoco.MjSpec:
@@ -323,9 +321,9 @@ class VariantScene:
             size=[0.3, 0.3, 0.3],
             rgba=[0.62, 0.47, 0.32, 1.0],
         )
-        robot = mujoco.MjSpec.from_file(str(ROBOT_XML))
+        robot = mujoco.MjSpec.from_file(str(self.robot.model_path))
         arm = wb.add_body(name="arm", mocap=True)
-        arm.add_frame().attach_body(robot.body("iiwa_link_6"))
+        arm.add_frame().attach_body(robot.body(self.robot.arm.bodies[-2]))  # the wrist on
         for name in _KNOWN_SHAPES:
             mesh = spec.add_mesh(name=f"mesh_{name}", file=str(mesh_path(name)))
             mat = RUBBER_MATERIAL if name == "pipe" else METAL_MATERIAL
@@ -338,7 +336,7 @@ class VariantScene:
             self._add_shape(spec, code, mesh.name, METAL_MATERIAL)
         cam_body = wb.add_body(name="camera", mocap=True)
         info = self.info
-        ppx, ppy = mujoco_principal_pixel(info)
+        ppx, ppy = principal_pixel(info)
         cam_body.add_camera(
             name=self.CAMERA,
             resolution=[self.window_px, self.window_px],
@@ -384,9 +382,9 @@ class VariantScene:
         if v.shape not in (*_KNOWN_SHAPES, *self.distractors):
             raise InputError(f"shape {v.shape!r} is not in this scene")
         m, d = self.model, self.data
-        d.qpos[self._qadr["iiwa_joint_6"]] = v.q_wrist[0]
-        d.qpos[self._qadr["iiwa_joint_7"]] = v.q_wrist[1]
-        for j in FINGER_JOINTS:
+        d.qpos[self._qadr[self._wrist[0]]] = v.q_wrist[0]
+        d.qpos[self._qadr[self._wrist[1]]] = v.q_wrist[1]
+        for j in self.robot.gripper.finger_joints:
             d.qpos[self._qadr[j]] = v.width / 2
         self._set_mocap("arm", np.eye(4))
         mujoco.mj_kinematics(m, d)
@@ -424,7 +422,7 @@ class VariantScene:
     def _set_window(self, info: CameraInfo) -> None:
         """Give the model's camera the intrinsics ``info`` (pixel pitch 10 µm)."""
         k = 1e-5
-        ppx, ppy = mujoco_principal_pixel(info)
+        ppx, ppy = principal_pixel(info)
         m = self.model
         m.cam_resolution[self._cid] = [info.width, info.height]
         m.cam_sensorsize[self._cid] = [info.width * k, info.height * k]
@@ -447,7 +445,11 @@ class VariantScene:
         if noisy:
             material = self._material_lut[ids + 1]
             depth = depth_noise.corrupt_depth(
-                depth, info, rng, depth_noise.PTSS_CAMERA.depth, material
+                depth,
+                info,
+                rng,
+                depth_noise.camera_model(self.robot.scene_camera.noise).depth,
+                material,
             )
         color = np.zeros((*depth.shape, 3), np.uint8)
         frame = RGBDFrame(color, depth, info, T_cam, 0.0, self.CAMERA)

@@ -25,7 +25,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from kittingbot.assets.robot import BASE_FOOTPRINT
+from kittingbot.config.robot import BaseSpec
 
 F64 = NDArray[np.float64]
 
@@ -251,17 +251,18 @@ def speed_factor(gap: float, reaction: Reaction) -> float:
 class Workers:
     """Moves every worker's mocap bodies at each control tick (see the module docstring)."""
 
-    def __init__(self, model: mujoco.MjModel, plans: list[WorkerPlan]) -> None:
+    def __init__(
+        self, model: mujoco.MjModel, plans: list[WorkerPlan], base: BaseSpec | None = None
+    ) -> None:
+        """``base``: the robot's base the workers give way to (None: a world without it)."""
         self.plans = plans
         self._body = [model.body_mocapid[model.body(f"worker_{p.name}").id] for p in plans]
         self._arm = [model.body_mocapid[model.body(f"worker_{p.name}_arm").id] for p in plans]
-        try:
-            joints = [model.joint(j) for j in ("base_x", "base_y", "base_yaw")]
-        except KeyError:  # a world without the robot: nobody to give way to
-            joints = []
+        joints = [model.joint(j) for j in base.joints] if base is not None else []
         self._base_q = [int(model.jnt_qposadr[j.id]) for j in joints]
         self._base_v = [int(model.jnt_dofadr[j.id]) for j in joints]
-        self._half = (0.5 * BASE_FOOTPRINT[0], 0.5 * BASE_FOOTPRINT[1])
+        footprint = base.footprint_m if base is not None else (0.0, 0.0)
+        self._half = (0.5 * footprint[0], 0.5 * footprint[1])
         # per tick: time, and per worker the lag behind the blind walk (m), speed (m/s) and
         # the speed factor seen at that time (what the person reacts to a reaction time later)
         self._t: list[float] = []

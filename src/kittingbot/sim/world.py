@@ -17,17 +17,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from kittingbot.assets.containers import klt, slotted_insert
-from kittingbot.assets.robot import (
-    ARM_JOINTS,
-    BASE_BODY,
-    BASE_JOINTS,
-    FINGER_JOINTS,
-    GRIPPER,
-    GRIPPER_ACTUATOR,
-    PTU_JOINTS,
-    ROBOT_XML,
-)
 from kittingbot.assets.tables import TABLE_LEG_INSET_M, TABLE_LEG_RADIUS_M, TABLE_TOP_THICKNESS_M
+from kittingbot.config.robot import RobotDescription
 from kittingbot.config.schema import Scenario
 from kittingbot.core.rng import make_rng, spawn
 from kittingbot.core.transforms import invert
@@ -76,6 +67,11 @@ class World:
     workers: tuple[WorkerPlan, ...]
     build_seconds: float
     settle_reports: tuple[simparts.SettleResult, ...] = field(default=())
+
+    @property
+    def robot(self) -> RobotDescription:
+        """The robot's description (the scenario's)."""
+        return self.scenario.robot.description
 
     def container(self, name: str) -> ContainerTruth:
         """Ground truth of the container called ``name``."""
@@ -214,24 +210,27 @@ def _worker_plans(scenario: Scenario, T_boxes: dict[str, F64]) -> tuple[WorkerPl
 
 def _set_robot_start(model: mujoco.MjModel, data: mujoco.MjData, scenario: Scenario) -> None:
     """Base, arm and pan-tilt at the scenario's start, the gripper fully open, servos holding."""
-    q = dict(zip(BASE_JOINTS, scenario.robot.start.pose, strict=True))
-    q |= dict(zip(ARM_JOINTS, scenario.robot.arm, strict=True))
-    q |= dict(zip(PTU_JOINTS, scenario.robot.ptu_rad, strict=True))
-    q |= dict.fromkeys(FINGER_JOINTS, GRIPPER.stroke / 2)
+    robot = scenario.robot.description
+    arm, ptu, gripper = robot.arm, robot.ptu, robot.gripper
+    q = dict(zip(robot.base.joints, scenario.robot.start.pose, strict=True))
+    q |= dict(zip(arm.joint_names, scenario.robot.arm, strict=True))
+    q |= dict(zip(ptu.joints, scenario.robot.ptu_rad, strict=True))
+    q |= dict.fromkeys(gripper.finger_joints, gripper.stroke_m / 2)
     for name, value in q.items():
         data.qpos[model.jnt_qposadr[model.joint(name).id]] = value
-    for name in (*ARM_JOINTS, *PTU_JOINTS):
-        act = model.actuator(f"iiwa_act_{name[-1]}" if name in ARM_JOINTS else name).id
-        data.ctrl[act] = q[name]
-    data.ctrl[model.actuator(GRIPPER_ACTUATOR).id] = GRIPPER.stroke
+    servos = (*zip(arm.joint_names, arm.actuators, strict=True), *((j, j) for j in ptu.joints))
+    for joint, actuator in servos:
+        data.ctrl[model.actuator(actuator).id] = q[joint]
+    data.ctrl[model.actuator(gripper.actuator).id] = gripper.stroke_m
 
 
 def build_spec(scenario: Scenario, seed: int) -> tuple[mujoco.MjSpec, dict[str, object]]:
     """The uncompiled world spec and what was placed where (container poses, part handles)."""
     rng_place, rng_parts = spawn(make_rng(seed), 2)
-    spec = mujoco.MjSpec.from_file(str(ROBOT_XML))
+    robot = scenario.robot.description
+    spec = mujoco.MjSpec.from_file(str(robot.model_path))
     # The robot never sleeps: an actuated tree that fell asleep would ignore its commands.
-    spec.body(BASE_BODY).sleep = mujoco.mjtSleepPolicy.mjSLEEP_NEVER
+    spec.body(robot.base.body).sleep = mujoco.mjtSleepPolicy.mjSLEEP_NEVER
     spec.modelname = f"kittingbot_{scenario.name}"
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 960

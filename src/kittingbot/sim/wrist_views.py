@@ -17,7 +17,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from kittingbot.assets.robot import WRIST_CAMERA
+from kittingbot.config.robot import load_robot
 from kittingbot.core.records import CameraInfo, RGBDFrame
 from kittingbot.core.transforms import R_to_quat, invert
 from kittingbot.sensors import depth_noise
@@ -33,8 +33,6 @@ from kittingbot.sim.free_gripper import FreeGripperWorld
 
 F64 = NDArray[np.float64]
 B8 = NDArray[np.bool_]
-
-CAMERA = WRIST_CAMERA.name
 
 
 @dataclass(frozen=True)
@@ -65,8 +63,10 @@ class WristCamera:
 
     def __init__(self, world: FreeGripperWorld) -> None:
         self.world = world
-        self.info: CameraInfo = camera_info(world.model, CAMERA)
-        self._cid = camera_id(world.model, CAMERA)
+        self.spec = load_robot(world.params.robot).wrist_camera
+        self.info: CameraInfo = camera_info(world.model, self.spec.name)
+        self._cid = camera_id(world.model, self.spec.name)
+        self._noise = depth_noise.camera_model(self.spec.noise)
         self._renderer = CameraRenderer(world.model)
         self._material = material_lut(world.model)
         self._roots = object_root_bodies(world.model)
@@ -79,16 +79,16 @@ class WristCamera:
         """Move the gripper to ``T_world_tcp`` (4, 4) and take one noisy frame."""
         world = self.world
         place_tcp(world, T_world_tcp)
-        clean = self._renderer.render(world.data, CAMERA, segmentation=True)
+        clean = self._renderer.render(world.data, self.spec.name, segmentation=True)
         assert clean.object_id is not None
         material = self._material[clean.object_id + 1]
         color, depth = depth_noise.corrupt_rgbd(
-            clean.color, clean.depth, self.info, rng, depth_noise.WRIST_CAMERA, material
+            clean.color, clean.depth, self.info, rng, self._noise, material
         )
         roots = self._roots[clean.object_id + 1]
         masks = {p.body: roots == world.model.body(p.body).id for p in world.parts}
         frame = RGBDFrame(
-            color, depth, self.info, self.T_world_cam(), float(world.data.time), CAMERA
+            color, depth, self.info, self.T_world_cam(), float(world.data.time), self.spec.name
         )
         return WristView(frame, masks)
 
@@ -108,4 +108,4 @@ class WristCamera:
         self.close()
 
 
-__all__ = ["CAMERA", "WristCamera", "WristView", "place_tcp"]
+__all__ = ["WristCamera", "WristView", "place_tcp"]

@@ -23,13 +23,8 @@ field reference).
 """
 
 from kittingbot.config.schema.constants import (
-    ARM_HOME_DEG,
-    IIWA_JOINT_LIMITS_DEG,
     KLT_MODELS,
     KLT_NAMES,
-    PTU_PAN_LIMIT_DEG,
-    PTU_TILT_RANGE_DEG,
-    ROBOT_FOOTPRINT_M,
     WORKER_RADIUS_M,
     WORKER_REACH_M,
     KltSize,
@@ -57,13 +52,8 @@ from kittingbot.config.schema.sections import (
 )
 
 __all__ = [
-    "ARM_HOME_DEG",
-    "IIWA_JOINT_LIMITS_DEG",
     "KLT_MODELS",
     "KLT_NAMES",
-    "PTU_PAN_LIMIT_DEG",
-    "PTU_TILT_RANGE_DEG",
-    "ROBOT_FOOTPRINT_M",
     "WORKER_RADIUS_M",
     "WORKER_REACH_M",
     "BasePose",

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from kittingbot.config.schema.constants import ROBOT_FOOTPRINT_M, WORKER_RADIUS_M, WORKER_REACH_M
+from kittingbot.config.schema.constants import WORKER_RADIUS_M, WORKER_REACH_M
 from kittingbot.config.schema.fields import EPS, Loc
 from kittingbot.config.schema.geometry import PlanarRect, fmt_m
 from kittingbot.config.schema.sections import (
@@ -124,7 +124,8 @@ def robot_start(room: Room, tables: tuple[Table, ...], robot: Robot) -> Errors:
     """The robot's start footprint inside the room and off the tables."""
     errors: Errors = []
     s = robot.start
-    base = PlanarRect(np.array([s.x_m, s.y_m]), s.yaw, np.asarray(ROBOT_FOOTPRINT_M) / 2.0)
+    footprint = np.asarray(robot.description.base.footprint_m)
+    base = PlanarRect(np.array([s.x_m, s.y_m]), s.yaw, footprint / 2.0)
     out = room.rect().overhang(base.corners())
     if out > EPS:
         errors.append(
@@ -204,6 +205,19 @@ def workers(
                 )
             )
     return errors
+
+
+def kit_slots(kit: Kit, robot: Robot) -> Errors:
+    """Each compartment's slot one of the robot's kit boxes."""
+    n = len(robot.description.kit.slots)
+    return [
+        (
+            ("kit", "compartments", i, "slot"),
+            f"slot {c.slot} does not exist: the robot '{robot.name}' carries {n} kit boxes",
+        )
+        for i, c in enumerate(kit.compartments)
+        if c.slot > n
+    ]
 
 
 def kit_stock(containers: tuple[Container, ...], kit: Kit) -> Errors:

@@ -1,5 +1,5 @@
-"""Physical numbers the scenario checks rely on, each with its source: KLT sizes, the robot's
-joint ranges and footprint, a person's size and reach."""
+"""Physical numbers the scenario checks rely on, each with its source: KLT sizes, a person's size
+and reach (the robot's numbers are its description's, ``kittingbot.config.robot``)."""
 
 from __future__ import annotations
 
@@ -35,24 +35,6 @@ KLT_MODELS: Mapping[str, KltSize] = {
 ``kittingbot.assets.containers`` must use the same names and outer dimensions."""
 KLT_NAMES: tuple[str, ...] = tuple(KLT_MODELS)
 
-IIWA_JOINT_LIMITS_DEG: tuple[float, ...] = (170.0, 120.0, 170.0, 120.0, 170.0, 120.0, 175.0)
-"""Symmetric joint ranges A1…A7 of the LBR iiwa 14 R820 (datasheet, REFERENCE.md)."""
-ARM_HOME_DEG: tuple[float, float, float, float, float, float, float] = (
-    0.0,
-    0.0,
-    0.0,
-    -90.0,
-    0.0,
-    90.0,
-    0.0,
-)
-"""Default arm configuration: the ``home`` keyframe of MuJoCo Menagerie's ``kuka_iiwa_14``
-(upper arm up, forearm level, flange pointing down)."""
-ROBOT_FOOTPRINT_M: tuple[float, float] = (1.08, 0.63)
-"""KMR iiwa base footprint (length, width) in m, as ``kittingbot.assets.robot.BASE_FOOTPRINT``."""
-PTU_PAN_LIMIT_DEG = 170.0
-PTU_TILT_RANGE_DEG: tuple[float, float] = (-30.0, 90.0)
-"""Pan ±170°, tilt −30…+90° (positive looks down), as ``kittingbot.assets.robot.PTU_LIMITS``."""
 WORKER_RADIUS_M = 0.25
 """Radius of a walking person's footprint in m (assumption: shoulder width about 0.5 m)."""
 WORKER_REACH_M = 1.0

@@ -90,6 +90,7 @@ class Scenario(StrictModel):
             + checks.containers(self.tables, self.containers)
             + checks.robot_start(self.room, self.tables, self.robot)
             + checks.workers(self.room, self.tables, self.containers, self.workers)
+            + checks.kit_slots(self.kit, self.robot)
             + checks.kit_stock(self.containers, self.kit)
             + checks.sensor_rates(self.sensors, self.sim)
         )

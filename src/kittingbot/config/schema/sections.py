@@ -11,15 +11,8 @@ import numpy as np
 from pydantic import Field, field_validator, model_validator
 from pydantic.types import Strict
 
-from kittingbot.config.schema.constants import (
-    ARM_HOME_DEG,
-    IIWA_JOINT_LIMITS_DEG,
-    KLT_MODELS,
-    KLT_NAMES,
-    PTU_PAN_LIMIT_DEG,
-    PTU_TILT_RANGE_DEG,
-    KltSize,
-)
+from kittingbot.config.robot import DEFAULT_ROBOT, RobotDescription, load_robot
+from kittingbot.config.schema.constants import KLT_MODELS, KLT_NAMES, KltSize
 from kittingbot.config.schema.fields import (
     EPS,
     F64,
@@ -33,6 +26,7 @@ from kittingbot.config.schema.fields import (
     fail,
 )
 from kittingbot.config.schema.geometry import PlanarRect, fmt_m
+from kittingbot.core.errors import InputError
 from kittingbot.core.transforms import se2_to_T
 
 
@@ -239,40 +233,69 @@ class BasePose(StrictModel):
 
 
 class Ptu(StrictModel):
-    """Initial pan-tilt unit joint angles (the ``ptu_pan``/``ptu_tilt`` joints)."""
+    """Initial pan-tilt unit joint angles (within the robot description's ranges)."""
 
-    pan_deg: Annotated[float, Strict(), Field(ge=-PTU_PAN_LIMIT_DEG, le=PTU_PAN_LIMIT_DEG)] = 0.0
+    pan_deg: Degrees = 0.0
     """Pan angle about the pole (z up), degrees; 0 looks along the base's x."""
-    tilt_deg: Annotated[
-        float, Strict(), Field(ge=PTU_TILT_RANGE_DEG[0], le=PTU_TILT_RANGE_DEG[1])
-    ] = 0.0
+    tilt_deg: Degrees = 0.0
     """Tilt angle, degrees; 0 looks level, positive looks down."""
 
 
 class Robot(StrictModel):
-    """Initial state of the KMR iiwa."""
+    """The robot (a built-in description by name, or a description's folder or ``robot.yaml``
+    by path) and its initial state."""
 
+    name: Annotated[str, Strict(), Field(min_length=1, max_length=500)] = DEFAULT_ROBOT
+    """The robot description: a built-in robot (``kmr_iiwa``) or a path to one."""
     start: BasePose = BasePose()
     """Start pose of the base; default the room centre, facing +x."""
-    arm_deg: tuple[Metres, Metres, Metres, Metres, Metres, Metres, Metres] = ARM_HOME_DEG
-    """Joint angles A1…A7 in degrees within ±(170, 120, 170, 120, 170, 120, 175)."""
+    arm_deg: tuple[Metres, ...] | None = None
+    """Joint angles of the arm in degrees, within the description's ranges; default its ``home``
+    pose."""
     ptu: Ptu = Ptu()
     """Initial pan and tilt; default (0, 0)."""
 
     @model_validator(mode="after")
-    def _arm_in_limits(self) -> Robot:
-        fail(
-            [
-                (("arm_deg", i), f"joint A{i + 1} at {q:g}° is outside its range ±{lim:g}°")
-                for i, (q, lim) in enumerate(zip(self.arm_deg, IIWA_JOINT_LIMITS_DEG, strict=True))
-                if abs(q) > lim
+    def _within_the_description(self) -> Robot:
+        try:
+            robot = self.description
+        except InputError as e:
+            fail([(("name",), str(e))])
+        joints = robot.arm.joints
+        errors: list[tuple[Loc, str]] = []
+        if self.arm_deg is not None and len(self.arm_deg) != len(joints):
+            errors.append((("arm_deg",), f"expected {len(joints)} values, got {len(self.arm_deg)}"))
+        elif self.arm_deg is not None:
+            errors += [
+                (
+                    ("arm_deg", i),
+                    f"joint {j.name} at {q:g}° is outside its range "
+                    f"{j.range_deg[0]:g}…{j.range_deg[1]:g}°",
+                )
+                for i, (q, j) in enumerate(zip(self.arm_deg, joints, strict=True))
+                if not j.range_deg[0] <= q <= j.range_deg[1]
             ]
-        )
+        for field, value, (lo, hi) in zip(
+            ("pan_deg", "tilt_deg"),
+            (self.ptu.pan_deg, self.ptu.tilt_deg),
+            robot.ptu.range_deg,
+            strict=True,
+        ):
+            if not lo <= value <= hi:
+                errors.append((("ptu", field), f"{value:g}° is outside the range {lo:g}…{hi:g}°"))
+        fail(errors)
         return self
 
     @property
+    def description(self) -> RobotDescription:
+        """The robot's description (loaded once per process)."""
+        return load_robot(self.name)
+
+    @property
     def arm(self) -> F64:
-        """Joint angles A1…A7 in rad, shape (7,)."""
+        """Joint angles of the arm in rad, shape (n,)."""
+        if self.arm_deg is None:
+            return self.description.arm.pose("home")
         return np.radians(np.asarray(self.arm_deg))
 
     @property
@@ -284,8 +307,9 @@ class Robot(StrictModel):
 class Compartment(StrictModel):
     """One kit compartment on the robot and the part kind it must receive."""
 
-    slot: Annotated[int, Strict(), Field(ge=1, le=3)]
-    """Compartment number 1…3 (the twin's ``kit_slot_<slot>``)."""
+    slot: Annotated[int, Strict(), Field(ge=1, le=64)]
+    """Compartment number, 1 up to the robot's number of kit boxes (the robot description's
+    ``kit.slots``, in order)."""
     part: PartKind
     """Part kind that goes into it."""
 
@@ -293,8 +317,8 @@ class Compartment(StrictModel):
 class Kit(StrictModel):
     """The kit to collect: which part goes into which compartment."""
 
-    compartments: Annotated[tuple[Compartment, ...], Field(min_length=1, max_length=3)]
-    """One to three compartments with unique slots."""
+    compartments: Annotated[tuple[Compartment, ...], Field(min_length=1, max_length=64)]
+    """Compartments with unique slots, at most the robot's number of kit boxes."""
 
     @model_validator(mode="after")
     def _unique_slots(self) -> Kit:

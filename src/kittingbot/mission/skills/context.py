@@ -11,7 +11,6 @@ from typing import Any, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
-from kittingbot.assets.robot import PTSS_CAMERA
 from kittingbot.config.schema import Scenario
 from kittingbot.core.transforms import invert, se2_to_T, transform_points
 from kittingbot.execution.arm_motion import ArmMotion, HeldModel, down_axis_constraint
@@ -27,14 +26,14 @@ from kittingbot.navigation import (
     NavState,
     build_scenario_map,
 )
-from kittingbot.navigation.records import KMR_LIMITS
+from kittingbot.navigation.records import Footprint, MotionLimits
 from kittingbot.perception.container_params import DetectorParams
-from kittingbot.perception.grasps import Grasp
+from kittingbot.perception.grasps import Grasp, GraspParams
 from kittingbot.perception.segmentation import PartSegment
 from kittingbot.perception.variants.infer import VariantRecognizer, shipped_recognizer
 from kittingbot.planning import HeldPart, JointGoal, Payload, spheres_along, warm_up
 from kittingbot.planning.monitor import warm_up_monitor
-from kittingbot.planning.robots import kit_slots_in_base, kmr_iiwa_arm
+from kittingbot.planning.robots import arm_model, kit_slots_in_base
 
 F64 = NDArray[np.float64]
 T = TypeVar("T")
@@ -83,10 +82,13 @@ class SkillContext:
         self.rng = rng
         self.p = params or SkillParams()
         self.recognizer = recognizer or shipped_recognizer()
-        self.model = kmr_iiwa_arm()
+        self.robot_description = scenario.robot.description
+        self.model = arm_model(self.robot_description)
         warm_up(self.model)
         warm_up_monitor(self.model)
-        self.T_base_slots = kit_slots_in_base()
+        self.T_base_slots = kit_slots_in_base(self.robot_description)
+        self.scene_camera = self.robot_description.scene_camera
+        self.wrist_camera = self.robot_description.wrist_camera
         smap = build_scenario_map(scenario)
         self.dt_nav = 1.0 / scenario.sensors.laser_rate_hz
         start = scenario.robot.start
@@ -97,7 +99,8 @@ class SkillContext:
             np.diag([0.05**2, 0.05**2, np.radians(2.0) ** 2]),
             segments_world=smap.wall_segments,
             circles_world=smap.leg_circles,
-            limits=KMR_LIMITS,
+            footprint=Footprint.of(self.robot_description.base),
+            limits=MotionLimits.of(self.robot_description.base),
             planning_grid=smap.planning_grid,
             params=NavigatorParams(local=LocalPlannerParams(latency=self.dt_nav + 0.1)),
         )
@@ -109,10 +112,11 @@ class SkillContext:
             self.T_world_base,
             layout_points(scenario, smap),
             self.nav.localizer.field,  # laser points it explains are not people
-            PTSS_CAMERA.name,
+            self.scene_camera.name,
         )
         self.mem = TaskMemory()
         self.detector = DetectorParams()
+        self.grasping = GraspParams(stroke=self.robot_description.gripper.stroke_m)
 
     def pose_estimate(self) -> F64:
         """The base pose estimate (x, y m, yaw rad) in the map (= world) frame."""
@@ -168,6 +172,12 @@ class SkillContext:
         self.robot.command_gripper(width, self.p.grip_force if force is None else force)
         self.robot.wait(seconds)
 
+    @property
+    def release_width(self) -> float:
+        """Opening (m) at the kit: ``release_width`` or the gripper's full stroke."""
+        w = self.p.release_width
+        return self.robot_description.gripper.stroke_m if w is None else w
+
     def open_width(self) -> float:
         """Opening (m) that lets go of the held part: its grasp's opening."""
         g = self.mem.grasp
@@ -176,11 +186,11 @@ class SkillContext:
     def tuck(self) -> str:
         """Move the arm to the driving configuration (planned against what the PTSS sees ahead);
         "" or why not."""
-        goal = np.radians(self.p.tuck_arm_deg)
+        goal = self.robot_description.arm.pose(self.p.tuck_pose)
         if np.max(np.abs(self.motion.q() - goal)) < 0.02:
             return ""
         self.point_ptu_ahead()
-        self.motion.sense_scene((PTSS_CAMERA.name,))
+        self.motion.sense_scene((self.scene_camera.name,))
         return self.motion.move(JointGoal(goal))
 
     def point_ptu_ahead(self) -> None:

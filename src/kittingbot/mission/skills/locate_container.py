@@ -7,7 +7,6 @@ from __future__ import annotations
 import numpy as np
 
 from kittingbot.assets.containers import klt
-from kittingbot.assets.robot import PTSS_CAMERA
 from kittingbot.execution.arm_executor import look_at
 from kittingbot.mission.fsm import MissionState, Outcome
 from kittingbot.mission.plan import PickTask
@@ -25,7 +24,7 @@ def locate_container(ctx: SkillContext, task: PickTask | None, ms: MissionState)
     nominal = ctx.scenario.T_world_container(task.container)[:3, 3]
     rim = nominal + np.array([0.0, 0.0, model.height])
     look_at(ctx.robot, rim, ctx.T_world_base())
-    frame = ctx.robot.rgbd(PTSS_CAMERA.name)
+    frame = ctx.robot.rgbd(ctx.scene_camera.name)
     res = ctx.charged(detect_containers, frame, [model], ctx.detector, ctx.rng)
     near = [
         d
@@ -36,5 +35,5 @@ def locate_container(ctx: SkillContext, task: PickTask | None, ms: MissionState)
         why = res.no_detection.message if res.no_detection else "only other boxes were seen"
         return StepResult(Outcome.FAILED, f"{task.container} not found: {why}")
     mem.T_world_box = near[0].T_world_box
-    ctx.motion.sense_scene((PTSS_CAMERA.name,))
+    ctx.motion.sense_scene((ctx.scene_camera.name,))
     return StepResult(Outcome.OK)

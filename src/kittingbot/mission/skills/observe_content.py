@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 
 from kittingbot.assets.containers import klt, slotted_insert
-from kittingbot.assets.robot import PTSS_CAMERA, WRIST_CAMERA
 from kittingbot.mission.fsm import MissionState, Outcome
 from kittingbot.mission.plan import PickTask
 from kittingbot.mission.runner import StepResult
@@ -24,16 +23,17 @@ def observe_content(ctx: SkillContext, task: PickTask | None, ms: MissionState) 
     assert mem.T_world_box is not None
     c = ctx.scenario.container(task.container)
     model = klt(c.model)
-    obs = observation_pose(mem.T_world_box, model, WRIST_CAMERA.info, WRIST_CAMERA.depth_max)
+    cam = ctx.wrist_camera
+    obs = observation_pose(mem.T_world_box, model, cam.info, cam.depth_max_m)
     why = ctx.motion.move(PoseGoal(obs.T_world_tcp))
     if why:
         return StepResult(Outcome.FAILED, f"to the observation pose: {why}")
     ctx.robot.wait(0.2)
-    frame = ctx.robot.rgbd(WRIST_CAMERA.name)
+    frame = ctx.robot.rgbd(cam.name)
     kind = PartKind.PIPE if task.part_kind == "pipe" else PartKind.SUPPORT
     insert = None if c.insert is None else slotted_insert(c.insert.slots, c.insert.pitch_m)
     seg = ctx.charged(segment_content, frame, mem.T_world_box, model, kind, insert)
-    res = ctx.charged(plan_grasps, seg)
+    res = ctx.charged(plan_grasps, seg, ctx.grasping)
     grasps = tuple(
         g
         for g in res.grasps
@@ -44,5 +44,5 @@ def observe_content(ctx: SkillContext, task: PickTask | None, ms: MissionState) 
         return StepResult(Outcome.NOTHING_LEFT, f"{task.container}: {why}")
     mem.grasps = grasps
     mem.parts = tuple(seg.segments[g.segment] for g in grasps)
-    ctx.motion.sense_scene((PTSS_CAMERA.name, WRIST_CAMERA.name))
+    ctx.motion.sense_scene((ctx.scene_camera.name, cam.name))
     return StepResult(Outcome.OK)

@@ -4,17 +4,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
-from kittingbot.assets.robot import GRIPPER, KLT_FLOOR_BELOW_RIM
 from kittingbot.execution.arm_motion import ArmMotionParams
-from kittingbot.perception.kit_compartment import CompartmentParams
 
 
 @dataclass(frozen=True)
 class SkillParams:
     """How the skills act (SI units, angles in rad unless the name says deg)."""
 
-    tuck_arm_deg: tuple[float, ...] = (165.0, 0.0, 0.0, -90.0, 0.0, 90.0, 0.0)
-    """Arm configuration while driving (over the base, inside the footprint), degrees."""
+    tuck_pose: str = "tuck"
+    """The robot description's named arm pose while driving (over the base, inside the
+    footprint)."""
     nav_time_limit_s: float = 120.0
     """Robot time one drive may take, s."""
     detect_max_offset_m: float = 0.15
@@ -31,9 +30,9 @@ class SkillParams:
     """The held part's lowest point above the kit floor at release, m."""
     retreat: float = 0.12
     """Straight move up after the release, m."""
-    release_width: float = GRIPPER.stroke
-    """Opening (m) at the kit — wide: a part opened on only as far as its grasp stays wedged
-    between the fingers."""
+    release_width: float | None = None
+    """Opening (m) at the kit, default the gripper's full stroke — wide: a part opened on only as
+    far as its grasp stays wedged between the fingers."""
     payload_kg: float = 0.6
     """The held part's mass for the planner's torques, kg."""
     held_sphere_tip: tuple[float, float, float, float] = (0.0, 0.0, 0.03, 0.05)
@@ -74,5 +73,6 @@ FINGER_CLEARANCE_M = 0.03
 """m below the TCP: the wrist camera's points above are the gripper's own fingers."""
 RIM_CLEARANCE_M = 0.01
 """m: a held pipe's model (its inflated spheres) above the kit box's rims when carried in."""
-LOOK_HEIGHT_M = KLT_FLOOR_BELOW_RIM + CompartmentParams().above_rim + FINGER_CLEARANCE_M + 0.01
-"""m above a compartment's floor: the TCP's lowest height for the look after the release."""
+LOOK_ABOVE_RIM_M = FINGER_CLEARANCE_M + 0.01
+"""m above what the compartment check counts (its ``above_rim`` over the rim): the fingers'
+lowest height for the look after the release."""

@@ -7,15 +7,14 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from kittingbot.assets.robot import KLT_FLOOR_BELOW_RIM, KLT_INNER, WRIST_CAMERA
 from kittingbot.core.transforms import invert, rot_z
 from kittingbot.execution.arm_executor import depth_points
 from kittingbot.mission.fsm import MissionState, Outcome
 from kittingbot.mission.plan import PickTask
 from kittingbot.mission.runner import StepResult
 from kittingbot.mission.skills.context import SkillContext
-from kittingbot.mission.skills.params import FINGER_CLEARANCE_M, LOOK_HEIGHT_M, RIM_CLEARANCE_M
-from kittingbot.perception.kit_compartment import look_into_compartment
+from kittingbot.mission.skills.params import FINGER_CLEARANCE_M, LOOK_ABOVE_RIM_M, RIM_CLEARANCE_M
+from kittingbot.perception.kit_compartment import CompartmentParams, look_into_compartment
 from kittingbot.planning import PoseGoal, fk_tip
 
 F64 = NDArray[np.float64]
@@ -32,7 +31,8 @@ def place(ctx: SkillContext, task: PickTask | None, ms: MissionState) -> StepRes
     z_release = T_world_slot[2, 3] + mem.hang + ctx.p.place_clearance
     # a pipe, longer than the compartment, is carried in over the rims
     sph = ctx.pipe_spheres_tip()
-    over_rims = T_world_slot[2, 3] + KLT_FLOOR_BELOW_RIM + ctx.model.margin + RIM_CLEARANCE_M
+    rim = ctx.robot_description.kit.floor_below_rim_m
+    over_rims = T_world_slot[2, 3] + rim + ctx.model.margin + RIM_CLEARANCE_M
     z_above = max(
         z_release + ctx.p.retreat,
         over_rims + float(np.max(sph[:, 2] + sph[:, 3], initial=-np.inf)),
@@ -54,11 +54,12 @@ def place(ctx: SkillContext, task: PickTask | None, ms: MissionState) -> StepRes
     if why:
         return StepResult(Outcome.FAILED, why)
     still_held = ctx.robot.gripper_state().width >= ctx.p.min_held_width  # else it slipped out
-    ctx.gripper(ctx.p.release_width, ctx.p.open_s)
+    ctx.gripper(ctx.release_width, ctx.p.open_s)
     T_up = T_down.copy()
     # up by ``retreat``, and high enough that the fingers are above all the check counts
     # (a pipe rests on the rims, above the floor the release height assumes)
-    T_up[2, 3] = max(T_down[2, 3] + ctx.p.retreat, T_world_slot[2, 3] + LOOK_HEIGHT_M)
+    look = rim + CompartmentParams().above_rim + LOOK_ABOVE_RIM_M
+    T_up[2, 3] = max(T_down[2, 3] + ctx.p.retreat, T_world_slot[2, 3] + look)
     why = motion.move_linear(T_up)
     if why:  # the part is out of the gripper: a planned move up, not a second place
         why = motion.move(PoseGoal(T_up))
@@ -74,10 +75,11 @@ def check_compartment(ctx: SkillContext, T_world_slot: F64) -> StepResult:
     """Look into the compartment with the wrist camera after the release: a part is kitted only
     if it is seen there; an empty compartment means it was lost (pick again)."""
     ctx.robot.wait(0.2)
-    pts = depth_points(ctx.robot, WRIST_CAMERA.name)
+    pts = depth_points(ctx.robot, ctx.wrist_camera.name)
+    kit = ctx.robot_description.kit
     z_tcp = fk_tip(ctx.model, ctx.motion.q(), ctx.T_world_base())[2, 3] - T_world_slot[2, 3]
     view = ctx.charged(
-        look_into_compartment, pts, T_world_slot, KLT_INNER, KLT_FLOOR_BELOW_RIM,
+        look_into_compartment, pts, T_world_slot, kit.inner_m, kit.floor_below_rim_m,
         z_tcp - FINGER_CLEARANCE_M,
     )  # fmt: skip
     if not view.in_view:

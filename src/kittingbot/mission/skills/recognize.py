@@ -12,7 +12,6 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
-from kittingbot.assets.robot import PTSS_CAMERA
 from kittingbot.core.records import RGBDFrame
 from kittingbot.execution.arm_executor import look_at
 from kittingbot.mission.fsm import MissionState, Outcome
@@ -125,11 +124,11 @@ def unoccluded_view(
     would count as its own occluder, so for other parts the frame is taken as it is (share 0)."""
     robot = ctx.robot
     if not support:
-        frame = robot.rgbd(PTSS_CAMERA.name)
+        frame = robot.rgbd(ctx.scene_camera.name)
         return ctx.charged(ctx.recognizer.recognize, frame, T_world_tcp), 0.0
     waited = 0.0
     while True:
-        frame = robot.rgbd(PTSS_CAMERA.name)
+        frame = robot.rgbd(ctx.scene_camera.name)
         clear = without_occluders(frame, tcp_pixel(frame, T_world_tcp)[1])
         pred = ctx.charged(ctx.recognizer.recognize, clear, T_world_tcp)
         blocked = occluded_share(frame, pred.crop)
@@ -158,7 +157,7 @@ def show_pose(ctx: SkillContext) -> F64:
     broad side) facing the camera."""
     T_wb = ctx.T_world_base()
     p = (T_wb @ np.r_[ctx.p.show_tcp_base, 1.0])[:3]
-    eye = ctx.robot.rgbd(PTSS_CAMERA.name).T_world_cam[:3, 3]
+    eye = ctx.robot.rgbd(ctx.scene_camera.name).T_world_cam[:3, 3]
     y = np.r_[(eye - p)[:2], 0.0]
     y /= np.linalg.norm(y)
     z = np.array([0.0, 0.0, -1.0])

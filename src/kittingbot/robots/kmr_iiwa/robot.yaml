@@ -18,6 +18,7 @@ base:
   max_yaw_rate_radps: 0.5                   # assumption
   max_accel_mps2: 0.5                       # assumption
   max_yaw_accel_radps2: 0.5                 # assumption
+  odometry: kmp200                          # Mecanum wheel odometry drift (sensors.odometry)
 
 arm:
   model: KUKA LBR iiwa 14 R820
@@ -28,6 +29,7 @@ arm:
   bodies: [iiwa_link_0, iiwa_link_1, iiwa_link_2, iiwa_link_3, iiwa_link_4, iiwa_link_5,
            iiwa_link_6, iiwa_link_7]
   time_to_max_speed_s: 0.5                  # assumption: a_max = v_max / 0.5 s per joint
+  encoders: iiwa                            # joint encoder model (sensors.encoders)
   joints:                                   # datasheet A1…A7 [S2]; position servos, gravcomp
     - {name: iiwa_joint_1, actuator: iiwa_act_1, range_deg: [-170, 170], max_speed_degps: 85, max_torque_nm: 320}
     - {name: iiwa_joint_2, actuator: iiwa_act_2, range_deg: [-120, 120], max_speed_degps: 85, max_torque_nm: 320}
@@ -57,6 +59,7 @@ ptu:
   range_deg: [[-170, 170], [-30, 90]]       # actuators share the names; ranges, speeds and
   max_speed_radps: [1.0, 1.0]               # torques are assumptions of a PTU-D46-class
   max_torque_nm: [6.0, 6.0]                 # unit [S8]
+  encoders: ptu
 
 cameras:
   - name: ptss_rgbd                         # the scene camera on the pan-tilt unit
@@ -87,14 +90,8 @@ cameras:
     noise: wrist
 
 lasers:
-  model: SICK S300 Expert (after)
+  model: sick_s300                          # S300 Expert: 270°, 0.5°, 80 ms, 30 m [S5]
   sites: [laser_front_left, laser_rear_right]
-  fov_deg: 270.0                            # [S5]
-  resolution_deg: 0.5                       # [S5]
-  range_min_m: 0.05                         # assumption
-  range_max_m: 30.0                         # distance-measuring range [S5]
-  range_sigma_m: 0.02                       # assumption
-  scan_period_s: 0.08                       # [S5]
 
 kit:
   boxes: [kit_box_1, kit_box_2, kit_box_3]  # one compartment each, on the base's top
