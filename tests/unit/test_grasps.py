@@ -30,8 +30,7 @@ from kittingbot.perception.grasps import (
     paper_grasp,
     plan_grasps,
 )
-from kittingbot.perception.hose_pieces import HeightMap
-from kittingbot.perception.segmentation import PartKind, segment_content
+from kittingbot.perception.segmentation import HeightMap, PartKind, segment_content
 
 GRASPS = GraspParams(stroke=load_robot().gripper.stroke_m)
 """Grasp settings for the default robot's gripper."""

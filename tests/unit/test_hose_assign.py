@@ -8,7 +8,7 @@ import itertools
 import numpy as np
 import pytest
 
-from kittingbot.perception.hose_pieces import Join, assign_joins
+from kittingbot.perception.segmentation.hose_pieces import Join, assign_joins
 
 
 def root(parent: list[int], k: int) -> int:

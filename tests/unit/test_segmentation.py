@@ -18,18 +18,15 @@ from kittingbot.assets.parts.cad import ES1, ES2, PIPE, SupportSpec
 from kittingbot.config.robot import load_robot
 from kittingbot.core.records import RGBDFrame
 from kittingbot.core.transforms import T_from_Rt, invert, rot_x, rot_z, se2_to_T
-from kittingbot.perception.hose_pieces import (
-    CentreLine,
-    centre_line,
-    fit_cylinders,
-)
 from kittingbot.perception.observation import T_TCP_WRIST_CAM, observation_pose
 from kittingbot.perception.segmentation import (
+    CentreLine,
     PartKind,
     SegmentationFailure,
     SegmentationParams,
     segment_content,
 )
+from kittingbot.perception.segmentation.hose_pieces import centre_line, fit_cylinders
 
 WRIST = load_robot().wrist_camera
 

@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 
 from kittingbot.assets.parts.cad import PIPE
-from kittingbot.perception.hose_pieces import CentreLine
-from kittingbot.perception.segmentation import SegmentationParams, _bridge_gaps, _claim_leftovers
+from kittingbot.perception.segmentation import CentreLine, SegmentationParams
+from kittingbot.perception.segmentation.segment import _bridge_gaps, _claim_leftovers
 
 H, W = 240, 400
 R = PIPE.outer_radius

@@ -11,10 +11,14 @@ from kittingbot.assets.containers import klt
 from kittingbot.assets.parts.cad import PIPE
 from kittingbot.config.robot import load_robot
 from kittingbot.core.transforms import invert, se2_to_T
-from kittingbot.perception import hose_pieces
-from kittingbot.perception.hose_pieces import (
+from kittingbot.perception.observation import detection_pose, observation_pose
+from kittingbot.perception.segmentation import (
     CentreLine,
     HeightMap,
+    SegmentationParams,
+    hose_pieces,
+)
+from kittingbot.perception.segmentation.hose_pieces import (
     assign_joins,
     end_slopes,
     join_cost,
@@ -22,16 +26,13 @@ from kittingbot.perception.hose_pieces import (
     merge_occluded,
     piece_ends,
 )
-from kittingbot.perception.observation import detection_pose, observation_pose
-from kittingbot.perception.segmentation import (
-    SegmentationParams,
+from kittingbot.perception.segmentation.kernels import (
     _cluster_kernel,
     _grow_kernel,
     _normals_kernel,
-    _pixels_by_label,
     _smooth_kernel,
-    _split_wide,
 )
+from kittingbot.perception.segmentation.segment import _pixels_by_label, _split_wide
 
 WRIST = load_robot().wrist_camera
 

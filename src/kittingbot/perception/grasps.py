@@ -31,15 +31,13 @@ from numpy.typing import NDArray
 
 from kittingbot.assets.containers import ContainerModel
 from kittingbot.assets.parts.cad import PIPE
-from kittingbot.perception.hose_pieces import (
-    HeightMap,
-    height_map,
-)
 from kittingbot.perception.segmentation import (
+    HeightMap,
     PartKind,
     PartSegment,
     SegmentationFailure,
     SegmentationResult,
+    height_map,
 )
 
 F64 = NDArray[np.float64]

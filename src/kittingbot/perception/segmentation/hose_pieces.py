@@ -1,5 +1,6 @@
 """Hose pieces of a pipe pile: centre lines, and joining the pieces of one hose that another
-hose lying across it cuts apart (used by :mod:`kittingbot.perception.segmentation`).
+hose lying across it cuts apart (used by
+:func:`~kittingbot.perception.segmentation.segment_content`).
 
 A cluster of hose pixels is fitted segment-wise (:func:`centre_line`, :func:`fit_cylinders`).
 Each piece has up to two ends with outward tangents (:func:`piece_ends`) and height slopes
@@ -12,42 +13,18 @@ Frames: ``box`` is the container frame (rim top centre, x along the length, z up
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import TYPE_CHECKING
-
 import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from kittingbot.assets.containers import ContainerModel
 from kittingbot.assets.parts.cad import PIPE
-
-if TYPE_CHECKING:
-    from kittingbot.perception.segmentation import SegmentationParams
+from kittingbot.perception.segmentation.height_map import HeightMap
+from kittingbot.perception.segmentation.params import SegmentationParams
+from kittingbot.perception.segmentation.records import CentreLine
 
 F64 = NDArray[np.float64]
 F32 = NDArray[np.float32]
 B8 = NDArray[np.bool_]
-
-
-@dataclass(frozen=True)
-class CentreLine:
-    """A pipe's fitted centre line in the box frame.
-
-    ``points_box`` (n, 3) m: hose axis at bin centres, in order along the principal axis;
-    ``s`` (n,) arc length from the first point (m); ``width`` (n,) m: visible width across the
-    line per bin; ``curvature`` (n,) 1/m: turn rate of the heading in the box's xy plane.
-    """
-
-    points_box: F64
-    s: F64
-    width: F64
-    curvature: F64
-
-    @property
-    def length(self) -> float:
-        """Arc length (m) of the visible centre line."""
-        return float(self.s[-1]) if self.s.size else 0.0
 
 
 @njit(cache=True)
@@ -138,53 +115,6 @@ def fit_cylinders(line: CentreLine, tol: float) -> tuple[F64, ...]:
 
     split(0, len(pts) - 1)
     return tuple(out)
-
-
-@dataclass(frozen=True)
-class HeightMap:
-    """Highest content point per cell over the container's inner opening (box frame).
-
-    ``z`` (nx, ny) float32 m, −inf where nothing was seen; cell (i, j) covers
-    x ∈ x0 + [i, i + 1) ``cell``, y ∈ y0 + [j, j + 1) ``cell``.
-    """
-
-    z: F32
-    x0: float
-    y0: float
-    cell: float
-
-    def at(self, xy: F64) -> F32:
-        """Heights (n,) at box-frame points (n, 2); −inf outside the map or where unseen."""
-        i = np.floor((xy[:, 0] - self.x0) / self.cell).astype(np.int64)
-        j = np.floor((xy[:, 1] - self.y0) / self.cell).astype(np.int64)
-        ok = (i >= 0) & (i < self.z.shape[0]) & (j >= 0) & (j < self.z.shape[1])
-        out = np.full(len(xy), -np.inf, np.float32)
-        out[ok] = self.z[i[ok], j[ok]]
-        return out
-
-
-@njit(cache=True)
-def _height_kernel(P: F32, content: B8, x0: float, y0: float, cell: float, z: F32) -> None:
-    h, w = content.shape
-    nx, ny = z.shape
-    for v in range(h):
-        for u in range(w):
-            if not content[v, u]:
-                continue
-            i = int((P[v, u, 0] - x0) / cell)
-            j = int((P[v, u, 1] - y0) / cell)
-            if 0 <= i < nx and 0 <= j < ny and P[v, u, 2] > z[i, j]:
-                z[i, j] = P[v, u, 2]
-
-
-def height_map(P: F32, content: B8, container: ContainerModel, cell: float) -> HeightMap:
-    """Height map of the content points ``P`` (h, w, 3, box frame) flagged in ``content``."""
-    x0, y0 = -container.inner_length / 2, -container.inner_width / 2
-    nx = int(np.ceil(container.inner_length / cell))
-    ny = int(np.ceil(container.inner_width / cell))
-    z = np.full((nx, ny), -np.inf, np.float32)
-    _height_kernel(P, content, x0, y0, cell, z)
-    return HeightMap(z, x0, y0, cell)
 
 
 def _ends(line: CentreLine | None) -> list[tuple[F64, F64]]:
@@ -552,14 +482,11 @@ def merge_occluded(
 
 
 __all__ = [
-    "CentreLine",
-    "HeightMap",
     "Join",
     "assign_joins",
     "centre_line",
     "end_slopes",
     "fit_cylinders",
-    "height_map",
     "join_cost",
     "join_costs",
     "merge_occluded",
