@@ -13,7 +13,7 @@ from kittingbot.core.rng import make_rng
 from kittingbot.core.transforms import invert
 from kittingbot.perception.grasps import GraspParams, paper_grasp, plan_grasps
 from kittingbot.perception.observation import T_TCP_WRIST_CAM
-from kittingbot.perception.segmentation import PartKind, segment_content
+from kittingbot.perception.segmentation import SegmentKind, segment_content
 from kittingbot.sim.free_gripper import FreeGripperWorld, showcase_insert
 from kittingbot.sim.wrist_views import WristCamera, place_tcp
 
@@ -51,7 +51,7 @@ def test_supports_segmented_and_held(kind: str, seed: int, count: int) -> None:
     world = FreeGripperWorld.build(kind, seed, count=count)
     ob = _observe(world, seed)
     seg = segment_content(
-        ob.view.frame, ob.T_world_box, world.container, PartKind.SUPPORT, showcase_insert(kind)
+        ob.view.frame, ob.T_world_box, world.container, SegmentKind.SUPPORT, showcase_insert(kind)
     )
     visible, found, fp, owners = suite.score_segments(seg, ob.view.masks)
     assert visible == count and found == count and fp == 0
@@ -64,7 +64,7 @@ def test_supports_segmented_and_held(kind: str, seed: int, count: int) -> None:
 def test_pipe_pile_top_grasp_held() -> None:
     world = FreeGripperWorld.build("pipe", 5, count=3)
     ob = _observe(world, 5)
-    seg = segment_content(ob.view.frame, ob.T_world_box, world.container, PartKind.PIPE)
+    seg = segment_content(ob.view.frame, ob.T_world_box, world.container, SegmentKind.PIPE)
     visible, found, fp, owners = suite.score_segments(seg, ob.view.masks)
     assert found == visible >= 2 and fp == 0
     plan = plan_grasps(seg, GRASPS)

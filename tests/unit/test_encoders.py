@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pytest
 
-from kittingbot.core.records import JointState
 from kittingbot.sensors.encoders import (
     CLEAN_ENCODER,
     GRIPPER_ENCODER,
@@ -16,7 +15,6 @@ from kittingbot.sensors.encoders import (
     EncoderParams,
     quantize,
 )
-from kittingbot.sensors.pipeline import Observable
 
 NAMES = tuple(f"iiwa_joint_{i}" for i in range(1, 8))
 
@@ -88,37 +86,3 @@ def test_per_joint_params_and_seeds() -> None:
         return np.array([e.read(np.full(7, 0.3), 0.001 * k).position for k in range(5)])
 
     assert np.array_equal(run(1), run(1)) and not np.array_equal(run(1), run(2))
-
-
-def test_observable_corrupts_filters_and_delays() -> None:
-    enc = EncoderModel(NAMES, CLEAN_ENCODER, np.random.default_rng(0))
-    calls: list[str] = []
-
-    def read(t: float) -> JointState:
-        calls.append("read")
-        return enc.read(np.full(7, t), t, np.zeros(7))
-
-    def corrupt(js: JointState, rng: np.random.Generator) -> JointState:
-        calls.append("corrupt")
-        return JointState(js.names, js.position + 1.0, js.velocity, js.stamp)
-
-    def lowpass(js: JointState) -> JointState:
-        calls.append("filter")
-        return js
-
-    obs = Observable("joints", read, np.random.default_rng(0), corrupt, lowpass,
-                     delay_s=0.03, period_s=0.01)  # fmt: skip
-    first = obs.observe(0.0)
-    assert not first.ok and "no sample" in first.reason
-    for k in range(10):
-        t = 0.005 * k
-        obs.update(t)
-        r = obs.observe(t)
-        if t < 0.03:
-            assert not r.ok
-        else:  # newest sample taken at or before t − 0.03
-            assert r.ok and r.value is not None
-            assert r.stamp <= t - 0.03 + 1e-12 and r.stamp > t - 0.03 - 0.01
-            assert r.value.position[0] == pytest.approx(r.stamp + 1.0)
-    assert calls[:3] == ["read", "corrupt", "filter"]
-    assert calls.count("read") == 5  # 100 Hz sampling over 45 ms of 200 Hz updates

@@ -30,7 +30,7 @@ from kittingbot.perception.grasps import (
     paper_grasp,
     plan_grasps,
 )
-from kittingbot.perception.segmentation import HeightMap, PartKind, segment_content
+from kittingbot.perception.segmentation import HeightMap, SegmentKind, segment_content
 
 GRASPS = GraspParams(stroke=load_robot().gripper.stroke_m)
 """Grasp settings for the default robot's gripper."""
@@ -42,7 +42,7 @@ def _box(T_world: np.ndarray) -> np.ndarray:
 
 def test_support_grasp_closes_across_the_top_section() -> None:
     frame, _, poses = support_scene((1, 4))
-    res = plan_grasps(segment_content(frame, T_WORLD_BOX, BOX, PartKind.SUPPORT, INSERT), GRASPS)
+    res = plan_grasps(segment_content(frame, T_WORLD_BOX, BOX, SegmentKind.SUPPORT, INSERT), GRASPS)
     assert res.ok and res.reason is None
     scores = [g.score for g in res.grasps]
     assert scores == sorted(scores, reverse=True)
@@ -69,7 +69,7 @@ def test_support_grasp_closes_across_the_top_section() -> None:
 
 def test_es2_is_grasped_off_centre_clear_of_its_boss() -> None:
     frame, _, poses = support_scene((2,), ES2)
-    res = plan_grasps(segment_content(frame, T_WORLD_BOX, BOX, PartKind.SUPPORT, INSERT), GRASPS)
+    res = plan_grasps(segment_content(frame, T_WORLD_BOX, BOX, SegmentKind.SUPPORT, INSERT), GRASPS)
     assert res.ok
     g = res.grasps[0]
     p_part = (invert(poses[0]) @ np.append(_box(g.T_world_grasp)[:3, 3], 1.0))[:3]
@@ -86,7 +86,7 @@ def test_pipe_grasp_prefers_the_middle_over_the_bends() -> None:
     frame, _ = render_scene(
         [pipe_spheres(T_box_pipe)], container_cuboids(None), np.random.default_rng(2)
     )
-    seg = segment_content(frame, T_WORLD_BOX, BOX, PartKind.PIPE)
+    seg = segment_content(frame, T_WORLD_BOX, BOX, SegmentKind.PIPE)
     res = plan_grasps(seg, GRASPS)
     assert res.ok
     best = _box(res.grasps[0].T_world_grasp)[:3, 3]
@@ -111,10 +111,10 @@ def test_pipe_grasp_prefers_the_middle_over_the_bends() -> None:
 
 def test_pipe_pile_top_hose_and_paper_rule() -> None:
     frame, _, poses = pipe_scene()
-    seg = segment_content(frame, T_WORLD_BOX, BOX, PartKind.PIPE)
+    seg = segment_content(frame, T_WORLD_BOX, BOX, SegmentKind.PIPE)
     res = plan_grasps(seg, GRASPS)
     assert res.ok
-    assert res.grasps[0].kind is PartKind.PIPE
+    assert res.grasps[0].kind is SegmentKind.PIPE
     rule = paper_grasp(seg, GRASPS)
     assert rule.ok and len(rule.grasps) == 1
     g = rule.grasps[0]
@@ -139,17 +139,17 @@ def test_fingers_blocked_by_content_and_walls() -> None:
 
 def test_nothing_to_grasp_has_a_reason() -> None:
     frame, _ = render_scene([], container_cuboids(INSERT), np.random.default_rng(0))
-    res = plan_grasps(segment_content(frame, T_WORLD_BOX, BOX, PartKind.SUPPORT, INSERT), GRASPS)
+    res = plan_grasps(segment_content(frame, T_WORLD_BOX, BOX, SegmentKind.SUPPORT, INSERT), GRASPS)
     assert not res.ok and res.reason is NoGraspReason.EMPTY_CONTAINER and res.detail
     cube = [_cuboid(_T(0.0, 0.0, BOX.floor_z + 0.04), [0.04, 0.04, 0.04])]
     frame, _ = render_scene([cube], container_cuboids(None), np.random.default_rng(0))
-    seg = segment_content(frame, T_WORLD_BOX, BOX, PartKind.PIPE)
+    seg = segment_content(frame, T_WORLD_BOX, BOX, SegmentKind.PIPE)
     for res in (plan_grasps(seg, GRASPS), paper_grasp(seg, GRASPS)):
         assert not res.ok and res.reason is NoGraspReason.ONLY_UNKNOWN
     blind = type(frame)(
         frame.color, np.full_like(frame.depth, np.nan), frame.info, frame.T_world_cam, 0.0
     )
-    res = plan_grasps(segment_content(blind, T_WORLD_BOX, BOX, PartKind.PIPE), GRASPS)
+    res = plan_grasps(segment_content(blind, T_WORLD_BOX, BOX, SegmentKind.PIPE), GRASPS)
     assert res.reason is NoGraspReason.NO_VALID_DEPTH
 
 
@@ -165,7 +165,7 @@ def test_support_without_finger_room_gives_no_room() -> None:
     frame, _ = render_scene(
         [support_cuboids(ES1, T), walls], container_cuboids(INSERT), np.random.default_rng(0)
     )
-    seg = segment_content(frame, T_WORLD_BOX, BOX, PartKind.SUPPORT, INSERT)
+    seg = segment_content(frame, T_WORLD_BOX, BOX, SegmentKind.SUPPORT, INSERT)
     assert len(seg.segments) == 1 and seg.unknown
     res = plan_grasps(seg, GRASPS)
     assert not res.ok and res.reason is NoGraspReason.NO_ROOM

@@ -20,7 +20,7 @@ from kittingbot.navigation.costmap import (
     with_obstacle_points,
 )
 from kittingbot.navigation.global_planner import PlannerParams, _dense, cell_multipliers, plan
-from kittingbot.navigation.records import Footprint, OccupancyGrid, PlanStatus
+from kittingbot.navigation.records import Footprint, OccupancyGrid, PathPlanStatus
 from kittingbot.navigation.synthetic import grid_from_boxes, room_boxes
 
 ROBOT = load_robot()
@@ -147,10 +147,10 @@ def test_grid_search_is_optimal_against_dijkstra(seed: int) -> None:
         r = plan(cm, start, goal, pp)
         truth = _brute_force_cost(mult, (a[1], a[0]), (b[1], b[0])) * res
         if not np.isfinite(truth):
-            assert r.status is PlanStatus.UNREACHABLE
+            assert r.status is PathPlanStatus.UNREACHABLE
             continue
         # in tight spots the SE(2) check between samples may reject the grid path (repair)
-        assert r.ok or r.status is PlanStatus.FOOTPRINT_COLLISION, r.reason
+        assert r.ok or r.status is PathPlanStatus.FOOTPRINT_COLLISION, r.reason
         if not r.ok or r.repairs:  # a footprint repair changed the search graph
             continue
         compared += 1
@@ -183,13 +183,13 @@ def test_typed_failures() -> None:
     cm = build_costmap(grid_from_boxes(c, s, y, (4.4, 3.4), 0.025, (-2.2, -1.7)), FP)
     start = np.array([-1.2, -0.8, 0.0])
     r = plan(cm, start, np.array([1.2, 0.6, 0.0]))
-    assert r.status is PlanStatus.UNREACHABLE and r.path is None and "no cell path" in r.reason
+    assert r.status is PathPlanStatus.UNREACHABLE and r.path is None and "no cell path" in r.reason
     r = plan(cm, start, np.array([0.45, 0.6, 0.0]))
-    assert r.status is PlanStatus.GOAL_IN_COLLISION
+    assert r.status is PathPlanStatus.GOAL_IN_COLLISION
     r = plan(cm, np.array([1.9, 0.0, 0.0]), np.array([-1.2, 0.8, 0.0]))
-    assert r.status is PlanStatus.START_IN_COLLISION
+    assert r.status is PathPlanStatus.START_IN_COLLISION
     r = plan(cm, start, np.array([9.0, 0.0, 0.0]))
-    assert r.status is PlanStatus.OUT_OF_MAP
+    assert r.status is PathPlanStatus.OUT_OF_MAP
 
 
 def test_narrow_corridor_forces_the_long_axis_along_it() -> None:

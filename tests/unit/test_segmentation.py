@@ -21,9 +21,9 @@ from kittingbot.core.transforms import T_from_Rt, invert, rot_x, rot_z, se2_to_T
 from kittingbot.perception.observation import T_TCP_WRIST_CAM, observation_pose
 from kittingbot.perception.segmentation import (
     CentreLine,
-    PartKind,
     SegmentationFailure,
     SegmentationParams,
+    SegmentKind,
     segment_content,
 )
 from kittingbot.perception.segmentation.hose_pieces import centre_line, fit_cylinders
@@ -184,11 +184,11 @@ def test_observation_pose_looks_down_at_the_box_centre() -> None:
 
 def test_supports_are_found_one_segment_each() -> None:
     frame, masks, poses = support_scene((0, 2, 3, 5))
-    res = segment_content(frame, T_WORLD_BOX, BOX, PartKind.SUPPORT, INSERT)
+    res = segment_content(frame, T_WORLD_BOX, BOX, SegmentKind.SUPPORT, INSERT)
     assert res.ok and len(res.segments) == 4 and not res.unknown
     assert min(_match(res.segments, masks)) > 0.9  # masks grown back over dropouts and edges
     for s in res.segments:
-        assert s.kind is PartKind.SUPPORT
+        assert s.kind is SegmentKind.SUPPORT
         # the long axis runs along the slot (container y) and the centroid lies on a slot
         long_box = T_WORLD_BOX[:3, :3].T @ s.axes_world[:, 0]
         assert abs(long_box[1]) > np.cos(np.deg2rad(5))
@@ -198,7 +198,7 @@ def test_supports_are_found_one_segment_each() -> None:
 
 def test_pipes_are_separated_and_an_occluded_hose_is_joined() -> None:
     frame, masks, _ = pipe_scene()
-    res = segment_content(frame, T_WORLD_BOX, BOX, PartKind.PIPE)
+    res = segment_content(frame, T_WORLD_BOX, BOX, SegmentKind.PIPE)
     assert res.ok and len(res.segments) == 3
     assert min(_match(res.segments, masks)) > 0.9  # creases between hoses given back
     assert res.segments[0].top_z_box > res.segments[1].top_z_box  # highest first
@@ -221,14 +221,14 @@ def test_a_short_visible_piece_of_a_hidden_hose_is_a_fragment_not_a_part() -> No
         container_cuboids(None),
         np.random.default_rng(2),
     )
-    res = segment_content(frame, T_WORLD_BOX, BOX, PartKind.PIPE)
+    res = segment_content(frame, T_WORLD_BOX, BOX, SegmentKind.PIPE)
     assert res.ok and len(res.segments) == 1
     assert iou(res.segments[0].mask, masks[0]) > 0.9
     end = [u for u in res.unknown if iou(u.mask, masks[1]) > 0.5]
     assert len(end) == 1 and "fragment" in end[0].reason
     # without the length limit the fragment would be reported as a hose
     keep = segment_content(
-        frame, T_WORLD_BOX, BOX, PartKind.PIPE, params=SegmentationParams(pipe_min_length=0.0)
+        frame, T_WORLD_BOX, BOX, SegmentKind.PIPE, params=SegmentationParams(pipe_min_length=0.0)
     )
     assert max(iou(sg.mask, masks[1]) for sg in keep.segments) > 0.5
 
@@ -258,24 +258,24 @@ def test_centre_line_and_cylinders_of_known_shapes() -> None:
 
 def test_empty_box_no_depth_and_unknown_objects_are_typed_failures() -> None:
     frame, _ = render_scene([], container_cuboids(None), np.random.default_rng(0))
-    res = segment_content(frame, T_WORLD_BOX, BOX, PartKind.PIPE)
+    res = segment_content(frame, T_WORLD_BOX, BOX, SegmentKind.PIPE)
     assert not res.ok and res.failure is SegmentationFailure.EMPTY_CONTAINER
     blind = RGBDFrame(frame.color, np.full_like(frame.depth, np.nan), INFO, frame.T_world_cam, 0.0)
-    res = segment_content(blind, T_WORLD_BOX, BOX, PartKind.SUPPORT, INSERT)
+    res = segment_content(blind, T_WORLD_BOX, BOX, SegmentKind.SUPPORT, INSERT)
     assert res.failure is SegmentationFailure.NO_VALID_DEPTH
     cube = [_cuboid(_T(0.0, 0.0, BOX.floor_z + 0.04), [0.04, 0.04, 0.04])]
     frame, _ = render_scene([cube], container_cuboids(None), np.random.default_rng(0))
-    for kind in (PartKind.PIPE, PartKind.SUPPORT):
+    for kind in (SegmentKind.PIPE, SegmentKind.SUPPORT):
         res = segment_content(frame, T_WORLD_BOX, BOX, kind)
         assert res.failure is SegmentationFailure.ONLY_UNKNOWN
         assert len(res.unknown) == 1 and res.unknown[0].reason
-    res = segment_content(frame, np.full((4, 4), np.nan), BOX, PartKind.PIPE)
+    res = segment_content(frame, np.full((4, 4), np.nan), BOX, SegmentKind.PIPE)
     assert res.failure is SegmentationFailure.INVALID_INPUT
 
 
 def test_es2_support_is_a_support() -> None:
     frame, masks, _ = support_scene((1, 4), ES2, seed=3)
-    res = segment_content(frame, T_WORLD_BOX, BOX, PartKind.SUPPORT, INSERT)
+    res = segment_content(frame, T_WORLD_BOX, BOX, SegmentKind.SUPPORT, INSERT)
     assert len(res.segments) == 2 and min(_match(res.segments, masks)) > 0.8
     top_section = ES2.plate_thickness + ES2.flange_length
     assert top_section - 0.008 < res.segments[0].extent[1] < top_section + ES2.bosses[0].height

@@ -41,7 +41,7 @@ from kittingbot.perception.container_params import DetectorParams
 from kittingbot.perception.containers import detect_containers
 from kittingbot.perception.grasps import Grasp, GraspParams, GraspResult, paper_grasp, plan_grasps
 from kittingbot.perception.observation import ObservationPose, detection_pose, observation_pose
-from kittingbot.perception.segmentation import PartKind, SegmentationResult, segment_content
+from kittingbot.perception.segmentation import SegmentationResult, SegmentKind, segment_content
 from kittingbot.sim.free_gripper import (
     FreeGripperWorld,
     PartTruth,
@@ -231,7 +231,7 @@ def run_scene(seed: int) -> SceneOutcome:
             seed, kind, count, visible, 0, 0, 0, float("nan"), float("nan"), None, None, ob.failure
         )
     frame, masks = ob.view.frame, ob.view.masks
-    expected = PartKind.PIPE if kind == "pipe" else PartKind.SUPPORT
+    expected = SegmentKind.PIPE if kind == "pipe" else SegmentKind.SUPPORT
     insert = None if kind == "pipe" else showcase_insert(kind)
     t0, c0 = time.perf_counter(), time.process_time()
     seg = segment_content(frame, ob.T_world_box, world.container, expected, insert)
@@ -278,7 +278,7 @@ def run(n: int | None, seed: int, console: Console) -> SuiteResult:
     with WristCamera(warm) as camera:
         ob = observe(warm, camera, make_rng(seed))
     if not ob.failure:
-        for kind in (PartKind.SUPPORT, PartKind.PIPE):
+        for kind in (SegmentKind.SUPPORT, SegmentKind.PIPE):
             plan_grasps(
                 segment_content(ob.view.frame, ob.T_world_box, warm.container, kind), GRASPS
             )

@@ -58,8 +58,8 @@ from kittingbot.navigation.records import (
     MotionLimits,
     OccupancyGrid,
     Path2D,
-    PlanResult,
-    PlanStatus,
+    PathPlanResult,
+    PathPlanStatus,
 )
 from kittingbot.navigation.scenario_map import ScenarioMap, build_scenario_map
 from kittingbot.navigation.tracking import MovingObstacles, TrackerParams
@@ -90,9 +90,9 @@ __all__ = [
     "OccupancyGrid",
     "OnlineMapper",
     "Path2D",
+    "PathPlanResult",
+    "PathPlanStatus",
     "PickingPose",
-    "PlanResult",
-    "PlanStatus",
     "PlannerParams",
     "ScanMatch",
     "ScenarioMap",

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from kittingbot.navigation.costmap import MAX_NON_OBSTACLE, Costmap, footprint_collides, free_yaws
-from kittingbot.navigation.records import Path2D, PlanResult, PlanStatus
+from kittingbot.navigation.records import Path2D, PathPlanResult, PathPlanStatus
 
 F64 = NDArray[np.float64]
 I64 = NDArray[np.int64]
@@ -351,7 +351,7 @@ def _assign_yaw(
 
 def plan(
     costmap: Costmap, start: F64, goal: F64, params: PlannerParams | None = None
-) -> PlanResult:
+) -> PathPlanResult:
     """Plan a collision-free path for the footprint from ``start`` to ``goal`` (3,) = (x, y, yaw)
     in the world frame."""
     t0 = time.perf_counter()
@@ -361,22 +361,26 @@ def plan(
     if start.shape != (3,) or goal.shape != (3,):
         raise ValueError(f"start and goal must be (3,), got {start.shape} and {goal.shape}")
 
-    def fail(status: PlanStatus, reason: str, expansions: int = 0, repairs: int = 0) -> PlanResult:
-        return PlanResult(
+    def fail(
+        status: PathPlanStatus, reason: str, expansions: int = 0, repairs: int = 0
+    ) -> PathPlanResult:
+        return PathPlanResult(
             status, None, np.inf, np.inf, expansions, time.perf_counter() - t0, reason, repairs
         )
 
     inside = costmap.contains(np.stack([start[:2], goal[:2]]))
     if not inside.all():
         which = "start" if not inside[0] else "goal"
-        return fail(PlanStatus.OUT_OF_MAP, f"the {which} lies outside the map")
+        return fail(PathPlanStatus.OUT_OF_MAP, f"the {which} lies outside the map")
     hits = footprint_collides(costmap, np.stack([start, goal]))
     if hits[0]:
         return fail(
-            PlanStatus.START_IN_COLLISION, "the footprint at the start overlaps an obstacle"
+            PathPlanStatus.START_IN_COLLISION, "the footprint at the start overlaps an obstacle"
         )
     if hits[1]:
-        return fail(PlanStatus.GOAL_IN_COLLISION, "the footprint at the goal overlaps an obstacle")
+        return fail(
+            PathPlanStatus.GOAL_IN_COLLISION, "the footprint at the goal overlaps an obstacle"
+        )
     res = costmap.resolution
     o = np.array(costmap.origin_xy)
     s_cell = costmap.to_cell(start[:2])[0]
@@ -401,7 +405,7 @@ def plan(
         expansions += n_exp
         if cells.shape[0] == 0 and repairs == 0:
             return fail(
-                PlanStatus.UNREACHABLE,
+                PathPlanStatus.UNREACHABLE,
                 "no cell path keeps the inscribed radius from the obstacles",
                 expansions,
             )
@@ -424,8 +428,8 @@ def plan(
         poses, bad_xy = _assign_yaw(costmap, xy, float(start[2]), float(goal[2]), params)
         if poses is not None:
             path = Path2D(poses)
-            return PlanResult(
-                PlanStatus.SUCCESS,
+            return PathPlanResult(
+                PathPlanStatus.SUCCESS,
                 path,
                 float(cost * res),
                 path.length,
@@ -439,7 +443,7 @@ def plan(
         blk = blk[~((blk == s_cell).all(axis=1) | (blk == g_cell).all(axis=1))]
         mult[blk[:, 1], blk[:, 0]] = np.inf
     return fail(
-        PlanStatus.FOOTPRINT_COLLISION,
+        PathPlanStatus.FOOTPRINT_COLLISION,
         "every candidate path makes the footprint touch an obstacle",
         expansions,
         params.max_repairs,

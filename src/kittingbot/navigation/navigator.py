@@ -38,7 +38,7 @@ from kittingbot.navigation.records import (
     LocalizationEstimate,
     MotionLimits,
     OccupancyGrid,
-    PlanResult,
+    PathPlanResult,
 )
 from kittingbot.navigation.tracking import MovingObstacles, TrackerParams
 
@@ -89,7 +89,7 @@ class NavStep:
     command: BaseCommand
     state: NavState
     estimate: LocalizationEstimate
-    plan: PlanResult | None
+    plan: PathPlanResult | None
     reason: str = ""
 
 
@@ -149,13 +149,13 @@ class Navigator:
         self._undock_to: F64 | None = None  # staging pose of the goal the base is docked at
         self._dock = False
         self._replans = 0
-        self._plan: PlanResult | None = None
+        self._plan: PathPlanResult | None = None
         self._reason = ""
         self._last_twist = np.zeros(3)
 
     def set_goal(
         self, goal: F64, dock: bool = False, approach_base: tuple[float, float] = (1.0, 0.0)
-    ) -> PlanResult:
+    ) -> PathPlanResult:
         """Plan to ``goal`` (3,) (map frame); with ``dock`` via the staging pose along
         ``approach_base`` (the direction the base moves into the goal, in the goal's frame)."""
         self.goal = np.asarray(goal, dtype=np.float64).copy()
@@ -174,7 +174,7 @@ class Navigator:
             return self._plan_to_target(self.static_costmap, self._undock_to)
         return self._plan_to_target(self.static_costmap)
 
-    def _plan_to_target(self, costmap: Costmap, start: F64 | None = None) -> PlanResult:
+    def _plan_to_target(self, costmap: Costmap, start: F64 | None = None) -> PathPlanResult:
         assert self._target is not None
         undock = start is not None
         origin = start if start is not None else self.localizer.estimate.pose

@@ -162,7 +162,7 @@ class Path2D:
         return Path2D(np.vstack(out))
 
 
-class PlanStatus(enum.Enum):
+class PathPlanStatus(enum.Enum):
     """Outcome of a global planning request."""
 
     SUCCESS = "success"
@@ -174,7 +174,7 @@ class PlanStatus(enum.Enum):
 
 
 @dataclass(frozen=True)
-class PlanResult:
+class PathPlanResult:
     """Result of :func:`kittingbot.navigation.global_planner.plan`.
 
     ``path`` is None unless status is SUCCESS (then it is collision-free for the footprint).
@@ -183,7 +183,7 @@ class PlanResult:
     ``repairs`` how often a footprint collision blocked cells and the search ran again.
     """
 
-    status: PlanStatus
+    status: PathPlanStatus
     path: Path2D | None
     cost: float
     length: float
@@ -195,7 +195,7 @@ class PlanResult:
     @property
     def ok(self) -> bool:
         """True if a path was found."""
-        return self.status is PlanStatus.SUCCESS
+        return self.status is PathPlanStatus.SUCCESS
 
 
 @dataclass(frozen=True)

@@ -41,11 +41,11 @@ from kittingbot.perception.lines import (
 )
 from kittingbot.perception.observation import ObservationPose, observation_pose
 from kittingbot.perception.segmentation import (
-    PartKind,
     PartSegment,
     SegmentationFailure,
     SegmentationParams,
     SegmentationResult,
+    SegmentKind,
     segment_content,
 )
 
@@ -68,8 +68,8 @@ __all__ = [
     "NoDetectionReason",
     "NoGraspReason",
     "ObservationPose",
-    "PartKind",
     "PartSegment",
+    "SegmentKind",
     "SegmentParams",
     "SegmentationFailure",
     "SegmentationParams",

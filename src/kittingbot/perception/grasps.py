@@ -33,10 +33,10 @@ from kittingbot.assets.containers import ContainerModel
 from kittingbot.assets.parts.cad import PIPE
 from kittingbot.perception.segmentation import (
     HeightMap,
-    PartKind,
     PartSegment,
     SegmentationFailure,
     SegmentationResult,
+    SegmentKind,
     height_map,
 )
 
@@ -129,7 +129,7 @@ class Grasp:
     score: float
     terms: GraspTerms
     segment: int
-    kind: PartKind
+    kind: SegmentKind
     label: str
 
 
@@ -292,7 +292,7 @@ def _grasp(
     terms: GraspTerms,
     weights: GraspTerms,
     segment: int,
-    kind: PartKind,
+    kind: SegmentKind,
     label: str,
     p: GraspParams,
 ) -> Grasp:
@@ -395,7 +395,7 @@ def support_candidates(seg: SegmentationResult, hm: HeightMap, p: GraspParams) -
                     terms,
                     SUPPORT_WEIGHTS,
                     k,
-                    PartKind.SUPPORT,
+                    SegmentKind.SUPPORT,
                     "support",
                     p,
                 )
@@ -460,7 +460,7 @@ def pipe_candidates(seg: SegmentationResult, hm: HeightMap, p: GraspParams) -> l
                     terms,
                     PIPE_WEIGHTS,
                     k,
-                    PartKind.PIPE,
+                    SegmentKind.PIPE,
                     "pipe",
                     p,
                 )
@@ -483,7 +483,7 @@ def plan_grasps(seg: SegmentationResult, p: GraspParams) -> GraspResult:
         return nothing
     assert seg.content is not None
     hm = height_map(seg.content.points_box, seg.content.content, seg.container, p.cell)
-    if seg.expected is PartKind.SUPPORT:
+    if seg.expected is SegmentKind.SUPPORT:
         cands = support_candidates(seg, hm, p)
     else:
         cands = pipe_candidates(seg, hm, p)
@@ -506,7 +506,7 @@ def paper_grasp(seg: SegmentationResult, p: GraspParams) -> GraspResult:
     R_box_world = seg.T_world_box[:3, :3].T
     t_box_world = -R_box_world @ seg.T_world_box[:3, 3]
     zero = GraspTerms(0.0, 0.0, 0.0, 0.0, 0.0)
-    if seg.expected is PartKind.PIPE:
+    if seg.expected is SegmentKind.PIPE:
         best: tuple[float, int, F64, F64] | None = None
         for k, s in enumerate(seg.segments):
             for cyl in s.cylinders:
@@ -529,7 +529,7 @@ def paper_grasp(seg: SegmentationResult, p: GraspParams) -> GraspResult:
             zero,
             zero,
             k,
-            PartKind.PIPE,
+            SegmentKind.PIPE,
             "paper",
             p,
         )
@@ -547,7 +547,7 @@ def paper_grasp(seg: SegmentationResult, p: GraspParams) -> GraspResult:
         zero,
         zero,
         0,
-        PartKind.SUPPORT,
+        SegmentKind.SUPPORT,
         "paper",
         p,
     )

@@ -1,9 +1,10 @@
 """Sensor models (numpy/numba, no MuJoCo): clean simulator data in, realistic sensor data out.
 
 RGB-D cameras (:mod:`.depth_noise`), planar laser scanners (:mod:`.laser`), Mecanum wheel
-odometry (:mod:`.odometry`), joint encoders (:mod:`.encoders`), and the read → corrupt → filter →
-delay pipeline that chains them (:mod:`.pipeline`). Every stochastic call takes an
-``np.random.Generator``; each model has a clean preset under which it is the identity.
+odometry (:mod:`.odometry`), joint encoders (:mod:`.encoders`); a robot description names the
+model of each of its sensors (``camera_model``, ``laser_model``, ``odometry_model``,
+``encoder_model``). Every stochastic call takes an ``np.random.Generator``; each model has a
+clean preset under which it is the identity.
 """
 
 from kittingbot.sensors.depth_noise import (
@@ -45,7 +46,6 @@ from kittingbot.sensors.odometry import (
     OdometryParams,
     integrate_se2,
 )
-from kittingbot.sensors.pipeline import Observable, Reading
 
 __all__ = [
     "CLEAN_CAMERA",
@@ -67,10 +67,8 @@ __all__ = [
     "LaserParams",
     "Material",
     "MaterialResponse",
-    "Observable",
     "OdometryModel",
     "OdometryParams",
-    "Reading",
     "beam_angles",
     "beam_directions_laser",
     "corrupt_color",

@@ -12,7 +12,7 @@ from kittingbot.mission.runner import StepResult
 from kittingbot.mission.skills.context import SkillContext
 from kittingbot.perception.grasps import plan_grasps
 from kittingbot.perception.observation import observation_pose
-from kittingbot.perception.segmentation import PartKind, segment_content
+from kittingbot.perception.segmentation import SegmentKind, segment_content
 from kittingbot.planning import PoseGoal
 
 
@@ -30,7 +30,7 @@ def observe_content(ctx: SkillContext, task: PickTask | None, ms: MissionState) 
         return StepResult(Outcome.FAILED, f"to the observation pose: {why}")
     ctx.robot.wait(0.2)
     frame = ctx.robot.rgbd(cam.name)
-    kind = PartKind.PIPE if task.part_kind == "pipe" else PartKind.SUPPORT
+    kind = SegmentKind.PIPE if task.part_kind == "pipe" else SegmentKind.SUPPORT
     insert = None if c.insert is None else slotted_insert(c.insert.slots, c.insert.pitch_m)
     seg = ctx.charged(segment_content, frame, mem.T_world_box, model, kind, insert)
     res = ctx.charged(plan_grasps, seg, ctx.grasping)

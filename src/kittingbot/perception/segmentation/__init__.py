@@ -10,10 +10,10 @@ from kittingbot.perception.segmentation.records import (
     CentreLine,
     ContainerContent,
     Cylinder,
-    PartKind,
     PartSegment,
     SegmentationFailure,
     SegmentationResult,
+    SegmentKind,
 )
 from kittingbot.perception.segmentation.segment import segment_content
 
@@ -22,8 +22,8 @@ __all__ = [
     "ContainerContent",
     "Cylinder",
     "HeightMap",
-    "PartKind",
     "PartSegment",
+    "SegmentKind",
     "SegmentationFailure",
     "SegmentationParams",
     "SegmentationResult",

@@ -17,7 +17,7 @@ B8 = NDArray[np.bool_]
 I32 = NDArray[np.int32]
 
 
-class PartKind(StrEnum):
+class SegmentKind(StrEnum):
     """What a segment is: the container's part kind, or not a part at all."""
 
     SUPPORT = "support"
@@ -88,7 +88,7 @@ class PartSegment:
     ``centre_line``/``cylinders``: pipes only.
     """
 
-    kind: PartKind
+    kind: SegmentKind
     points_world: F64
     points_box: F64
     mask: B8
@@ -131,7 +131,7 @@ class SegmentationResult:
     T_world_box: F64
     container: ContainerModel
     insert: SlotInsert | None
-    expected: PartKind
+    expected: SegmentKind
     failure: SegmentationFailure | None = None
     detail: str = ""
     time_s: float = 0.0

@@ -67,10 +67,10 @@ from kittingbot.perception.segmentation.params import SegmentationParams
 from kittingbot.perception.segmentation.records import (
     ContainerContent,
     Cylinder,
-    PartKind,
     PartSegment,
     SegmentationFailure,
     SegmentationResult,
+    SegmentKind,
 )
 
 F64 = NDArray[np.float64]
@@ -123,7 +123,7 @@ def _mask(idx: NDArray[np.int64], free: B8, fill_px: int) -> B8:
 
 
 def _classify(
-    kind: PartKind,
+    kind: SegmentKind,
     ext: F64,
     top_z: float,
     line: CentreLine | None,
@@ -134,7 +134,7 @@ def _classify(
     """Empty string when the cluster fits a part of ``kind``, else why not (``min_width``: of a
     hose's visible width, in diameters)."""
     height = top_z - container.floor_z
-    if kind is PartKind.SUPPORT:
+    if kind is SegmentKind.SUPPORT:
         L = ES1.plate_length
         top_w = (ES1.plate_thickness + ES1.flange_length, ES2.plate_thickness + ES2.flange_length)
         if not 0.6 * L <= ext[0] <= 1.25 * L:
@@ -288,7 +288,7 @@ def segment_content(
     frame: RGBDFrame,
     T_world_box: F64,
     container: ContainerModel,
-    expected: PartKind,
+    expected: SegmentKind,
     insert: SlotInsert | None = None,
     params: SegmentationParams | None = None,
 ) -> SegmentationResult:
@@ -317,7 +317,7 @@ def segment_content(
             time.perf_counter() - t0,
         )
 
-    if expected is PartKind.UNKNOWN:
+    if expected is SegmentKind.UNKNOWN:
         return fail(SegmentationFailure.INVALID_INPUT, "expected part kind must be a part")
     if T_world_box.shape != (4, 4) or not np.all(np.isfinite(T_world_box)):
         return fail(SegmentationFailure.INVALID_INPUT, "T_world_box must be a finite (4, 4)")
@@ -329,7 +329,7 @@ def segment_content(
             f"only {frac:.0%} of the box opening has depth (need {p.min_valid_fraction:.0%})",
         )
     labels = np.empty(content.shape, np.int32)
-    pipes = expected is PartKind.PIPE  # only pipes are clustered on the smoothed points
+    pipes = expected is SegmentKind.PIPE  # only pipes are clustered on the smoothed points
     S = np.empty_like(P) if pipes else np.empty((1, 1, 3), np.float32)
     support = np.empty(content.shape, np.float32)
     _smooth_kernel(P, content, p.smooth_px, p.smooth_band, pipes, S, support)
@@ -370,7 +370,7 @@ def segment_content(
         top_z = float(np.median(z[z > z95 - p.top_band]))
         line: CentreLine | None = None
         cyls: tuple[Cylinder, ...] = ()
-        if expected is PartKind.PIPE:
+        if expected is SegmentKind.PIPE:
             line = centre_line(sub, axes, c, p)
             cyls = tuple(
                 Cylinder(e[0] @ R_wb.T + t_wb, e[1] @ R_wb.T + t_wb, PIPE.outer_radius)
@@ -378,7 +378,7 @@ def segment_content(
             )
         why = _classify(expected, ext, top_z, line, container, p.pipe_min_width, p.pipe_min_length)
         return PartSegment(
-            expected if not why else PartKind.UNKNOWN,
+            expected if not why else SegmentKind.UNKNOWN,
             pts_box @ R_wb.T + t_wb,
             pts_box,
             np.zeros((0, 0), np.bool_),  # the mask of the final segments is set below
@@ -392,7 +392,7 @@ def segment_content(
         )
 
     segs = [fit([k]) for k in range(n_kept)]
-    if expected is PartKind.PIPE:
+    if expected is SegmentKind.PIPE:
         wide = [
             k
             for k, sg in enumerate(segs)
@@ -410,7 +410,7 @@ def segment_content(
     mask_px = _pixels_by_label(grown.ravel(), n_kept)
     free = ~valid | (content & (grown < 0))
     merged = [[k] for k in range(n_kept)]
-    if expected is PartKind.PIPE and len(segs) > 1:
+    if expected is SegmentKind.PIPE and len(segs) > 1:
         hm = height_map(P, content, container, p.occluder_cell)
         Nf = N.reshape(-1, 3)
         ends_of = []
@@ -421,7 +421,7 @@ def segment_content(
         merged = merge_occluded([s.centre_line for s in segs], hm, p, ends_of)
         segs = [segs[m[0]] if len(m) == 1 else fit(m) for m in merged]
     masks = [np.concatenate([mask_px[k] for k in m]) for m in merged]
-    if expected is PartKind.PIPE and segs:
+    if expected is SegmentKind.PIPE and segs:
         held = np.zeros(content.size, np.bool_)
         for idx in masks:
             held[idx] = True
@@ -431,8 +431,8 @@ def segment_content(
     segs = [
         replace(sg, mask=_mask(idx, free, p.fill_px)) for sg, idx in zip(segs, masks, strict=True)
     ]
-    parts = [s for s in segs if s.kind is not PartKind.UNKNOWN]
-    unknown = [s for s in segs if s.kind is PartKind.UNKNOWN]
+    parts = [s for s in segs if s.kind is not SegmentKind.UNKNOWN]
+    unknown = [s for s in segs if s.kind is SegmentKind.UNKNOWN]
     parts.sort(key=lambda s: -s.top_z_box)
     timings = {
         "extract_s": t_extract - t0,
