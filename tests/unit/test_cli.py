@@ -58,3 +58,13 @@ def test_replayable_is_refused_by_a_suite_without_it(capsys: pytest.CaptureFixtu
     assert main(["bench", "planning", "--n", "1", "--replayable"]) == 2
     err = capsys.readouterr().err
     assert "'--replayable'" in err and "planning" in err and len(err.strip().splitlines()) == 1
+
+
+def test_problem_file_options_are_checked(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path
+) -> None:
+    assert main(["bench", "planning", "--robot", str(tmp_path / "none.urdf"),
+                 "--problems", str(tmp_path)]) == 2  # fmt: skip
+    assert "none.urdf does not exist" in capsys.readouterr().err
+    assert main(["bench", "sim", "--robot", str(tmp_path), "--problems", str(tmp_path)]) == 2
+    assert "bench planning --robot URDF --problems DIR" in capsys.readouterr().err
