@@ -25,7 +25,10 @@ from kittingbot.planning.robot_model.mjcf_parse import (
     Mjcf,
     axis_angle_R,
     body_and_tip,
+    find_body,
+    find_site,
     floats,
+    parse_bodies,
     root_pose,
     zaxis_R,
 )
@@ -41,7 +44,14 @@ DEFAULT_LIMITS = JointLimits(1.0, 2.0)
 def site_pose(path: str | Path, body: str, site: str) -> F64:
     """Pose (4, 4) of ``site`` in ``body``'s frame, read from an MJCF file; the site must be on
     ``body`` or a body rigidly attached below it (no joint in between)."""
-    root_b, b, T = body_and_tip(Mjcf(Path(path)), body, site)
+    m = Mjcf(Path(path))
+    root_b = find_body(parse_bodies(m), body)
+    if root_b is None:
+        raise InputError(f"{path}: no body named {body!r}")
+    found = find_site(root_b, site)
+    if found is None:
+        raise InputError(f"{path}: no site named {site!r} below body {body!r}")
+    b, T = found
     while b is not root_b:
         if b.joints:
             raise InputError(f"{path}: site {site!r} moves with joints below body {body!r}")
