@@ -124,6 +124,14 @@ def _cmd_detect_container(args: argparse.Namespace) -> int:
     )
 
 
+def _cmd_export_urdf(args: argparse.Namespace) -> int:
+    from kittingbot.io.urdf import kmr_iiwa_tree, write_urdf
+
+    path = write_urdf(kmr_iiwa_tree(), Path(args.out), args.mesh_uri)
+    console.print(f"URDF written to [bold]{path}[/bold] (meshes in {path.parent / 'meshes'})")
+    return 0
+
+
 def _cmd_train_recognizer(args: argparse.Namespace) -> int:
     from kittingbot.bench.recognition_suite import train_recognizer
 
@@ -209,6 +217,16 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--depth-scale", type=float, default=0.001, help="m per PNG unit (0.001)")
     q.add_argument("--out", default="out/detect", help="folder for the overlay image")
     q.set_defaults(func=_cmd_detect_container)
+
+    q = sub.add_parser("export-urdf", help="write the twin's KMR iiwa as URDF with its meshes")
+    q.add_argument("--out", default="out/urdf", help="output folder (default: out/urdf)")
+    q.add_argument(
+        "--mesh-uri",
+        default=None,
+        help="prefix of the mesh file names in the URDF, e.g. package://kmr_iiwa_description/"
+        "meshes/ (default: meshes/, relative to the URDF)",
+    )
+    q.set_defaults(func=_cmd_export_urdf)
 
     q = sub.add_parser("train-recognizer", help="render CAD depth and train the variant CNN")
     q.add_argument("--samples-per-variant", type=int, default=10000)
