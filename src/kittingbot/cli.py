@@ -107,21 +107,35 @@ def _size(text: str) -> tuple[float, float, float]:
 
 
 def _cmd_detect_container(args: argparse.Namespace) -> int:
-    from kittingbot.perception.detect_cli import detect_container_files
+    from kittingbot.perception.detect_cli import detect_container_files, detect_container_frame
 
     if (args.model is None) == (args.size is None):
         raise InputError("detect-container: give exactly one of --model NAME and --size L,W,H")
     size = _size(args.size) if args.size is not None else None
-    return detect_container_files(
-        Path(args.rgb),
-        Path(args.depth),
-        Path(args.camera_info),
-        args.model,
-        size,
+    files = (args.rgb, args.depth, args.camera_info)
+    topics = (args.rgb_topic, args.depth_topic, args.info_topic)
+    if args.bag is None:
+        if None in files:
+            raise InputError(
+                "detect-container: give --rgb, --depth and --camera-info, or --bag with "
+                "--rgb-topic, --depth-topic and --info-topic"
+            )
+        return detect_container_files(
+            Path(args.rgb), Path(args.depth), Path(args.camera_info), args.model, size,
+            args.depth_scale, Path(args.out), console,
+        )  # fmt: skip
+    from kittingbot.io.bag_reader import read_bag_frame
+
+    if None in topics or any(f is not None for f in files):
+        raise InputError(
+            "detect-container: --bag needs --rgb-topic, --depth-topic and --info-topic "
+            "(and no --rgb, --depth, --camera-info)"
+        )
+    frame = read_bag_frame(
+        Path(args.bag), args.rgb_topic, args.depth_topic, args.info_topic, args.frame_index,
         args.depth_scale,
-        Path(args.out),
-        console,
-    )
+    )  # fmt: skip
+    return detect_container_frame(frame, args.model, size, False, Path(args.out), console)
 
 
 def _cmd_export_urdf(args: argparse.Namespace) -> int:
@@ -207,14 +221,23 @@ def build_parser() -> argparse.ArgumentParser:
     q.set_defaults(func=_cmd_map)
 
     q = sub.add_parser("detect-container", help="detect containers in a real or rendered frame")
-    q.add_argument("--rgb", required=True, help="colour image (PNG/JPEG)")
+    q.add_argument("--rgb", default=None, help="colour image (PNG/JPEG)")
     q.add_argument(
-        "--depth", required=True, help="16-bit PNG (see --depth-scale) or float .npy in m"
+        "--depth", default=None, help="16-bit PNG (see --depth-scale) or float .npy in m"
     )
-    q.add_argument("--camera-info", required=True, help="JSON with fx, fy, cx, cy [, T_world_cam]")
+    q.add_argument("--camera-info", default=None, help="JSON with fx, fy, cx, cy [, T_world_cam]")
+    q.add_argument("--bag", default=None, help="or a ROS 2 bag (folder, .mcap or .db3) with")
+    q.add_argument("--rgb-topic", default=None, help="its colour Image or CompressedImage topic,")
+    q.add_argument("--depth-topic", default=None, help="its depth Image topic (16UC1, 32FC1),")
+    q.add_argument("--info-topic", default=None, help="its CameraInfo topic")
+    q.add_argument(
+        "--frame-index", type=int, default=0, help="which colour message of the bag (default 0)"
+    )
     q.add_argument("--model", default=None, help="built-in container type, e.g. 'RL-KLT 6147'")
     q.add_argument("--size", default=None, help="or the outer size L,W,H in m")
-    q.add_argument("--depth-scale", type=float, default=0.001, help="m per PNG unit (0.001)")
+    q.add_argument(
+        "--depth-scale", type=float, default=0.001, help="m per 16-bit depth unit (0.001)"
+    )
     q.add_argument("--out", default="out/detect", help="folder for the overlay image")
     q.set_defaults(func=_cmd_detect_container)
 

@@ -66,9 +66,6 @@ def detect_container_files(
     Returns 0 with a detection, 1 with none (its reason printed), 2 on bad input (one sentence).
     """
     try:
-        if (model_name is None) == (size is None):
-            raise InputError("give either a container model name or a size L,W,H")
-        model = klt(model_name) if model_name is not None else container_from_size(size or ())
         if not (np.isfinite(depth_scale) and depth_scale > 0):
             raise InputError(
                 f"depth scale must be a positive number of m per unit, got {depth_scale}"
@@ -94,6 +91,30 @@ def detect_container_files(
     except InputError as e:
         console.print(f"error: {e}", markup=False)
         return 2
+    return detect_container_frame(
+        frame, model_name, size, T_world_cam is not None, out_dir, console, seed
+    )
+
+
+def detect_container_frame(
+    frame: RGBDFrame,
+    model_name: str | None,
+    size: Sequence[float] | None,
+    in_world: bool,
+    out_dir: Path,
+    console: Console,
+    seed: int = 0,
+) -> int:
+    """Run the detector on one frame (from files, a bag…); print the poses — in the world if
+    ``in_world`` (the frame's ``T_world_cam`` is known), else in the camera's optical frame —
+    and write the overlay PNG; the exit code as :func:`detect_container_files`."""
+    try:
+        if (model_name is None) == (size is None):
+            raise InputError("give either a container model name or a size L,W,H")
+        model = klt(model_name) if model_name is not None else container_from_size(size or ())
+    except InputError as e:
+        console.print(f"error: {e}", markup=False)
+        return 2
     cv2.setNumThreads(1)
     rng = np.random.default_rng(seed)
     result = detect_containers(frame, [model], DetectorParams(), rng)
@@ -101,7 +122,7 @@ def detect_container_files(
     overlay = overlay_image(frame, result, [model], rng)
     path = out_dir / OVERLAY_NAME
     cv2.imwrite(str(path), cv2.cvtColor(overlay, cv2.COLOR_RGB2BGR))
-    where = "world" if T_world_cam is not None else "camera optical frame"
+    where = "world" if in_world else "camera optical frame"
     if not result.ok:
         assert result.no_detection is not None
         console.print(
