@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from kittingbot.config.schema import Scenario
+from kittingbot.core.events import EventSink
 from kittingbot.execution.interface import RobotInterface
 from kittingbot.mission.fsm import MissionState, State
 from kittingbot.mission.plan import PickTask
@@ -69,8 +70,9 @@ class KittingSkills:
         rng: np.random.Generator,
         params: SkillParams | None = None,
         recognizer: VariantRecognizer | None = None,
+        events: EventSink | None = None,
     ) -> None:
-        self.ctx = SkillContext(scenario, robot, rng, params, recognizer)
+        self.ctx = SkillContext(scenario, robot, rng, params, recognizer, events)
 
     def pose_estimate(self) -> F64:
         """The base pose estimate (x, y m, yaw rad) in the map (= world) frame."""

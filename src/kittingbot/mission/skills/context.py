@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 
 from kittingbot.assets.robot import PTSS_CAMERA
 from kittingbot.config.schema import Scenario
+from kittingbot.core.events import BasePathPlanned, EventSink, NoEvents
 from kittingbot.core.transforms import invert, se2_to_T, transform_points
 from kittingbot.execution.arm_motion import ArmMotion, HeldModel, down_axis_constraint
 from kittingbot.execution.interface import RobotInterface
@@ -67,7 +68,8 @@ class SkillContext:
 
     The robot knows the scenario's layout (map of walls, tables and nominal container places,
     its start pose) and its own description; everything else it senses. ``rng`` seeds IK,
-    planning and detection.
+    planning and detection. ``events`` hears what the skills find (detections, segments,
+    grasps, base paths); none by default.
     """
 
     def __init__(
@@ -77,8 +79,10 @@ class SkillContext:
         rng: np.random.Generator,
         params: SkillParams | None = None,
         recognizer: VariantRecognizer | None = None,
+        events: EventSink | None = None,
     ) -> None:
         self.scenario = scenario
+        self.events: EventSink = events or NoEvents()
         self.robot = robot
         self.rng = rng
         self.p = params or SkillParams()
@@ -195,8 +199,9 @@ class SkillContext:
             nav.step(robot.odometry(), robot.laser_scans(), robot.now(), dt)
             robot.wait(dt)
         r = self.charged(nav.set_goal, goal, dock=dock, approach_base=approach)
-        if not r.ok:
+        if not r.ok or r.path is None:
             return f"planning: {r.reason}"
+        self.events.emit(BasePathPlanned(robot.now(), r.path.poses))
         clock = self.p.motion.monitor.clock
         t0 = robot.now()
         state, reason = nav.state, ""

@@ -13,6 +13,7 @@ from kittingbot.mission.fsm import MissionState, Outcome
 from kittingbot.mission.plan import PickTask
 from kittingbot.mission.runner import StepResult
 from kittingbot.mission.skills.context import SkillContext
+from kittingbot.mission.skills.events import containers_detected
 from kittingbot.perception.containers import detect_containers
 
 
@@ -27,6 +28,7 @@ def locate_container(ctx: SkillContext, task: PickTask | None, ms: MissionState)
     look_at(ctx.robot, rim, ctx.T_world_base())
     frame = ctx.robot.rgbd(PTSS_CAMERA.name)
     res = ctx.charged(detect_containers, frame, [model], ctx.detector, ctx.rng)
+    ctx.events.emit(containers_detected(ctx.robot.now(), res, model))
     near = [
         d
         for d in res.detections

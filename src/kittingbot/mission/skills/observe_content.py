@@ -11,6 +11,7 @@ from kittingbot.mission.fsm import MissionState, Outcome
 from kittingbot.mission.plan import PickTask
 from kittingbot.mission.runner import StepResult
 from kittingbot.mission.skills.context import SkillContext
+from kittingbot.mission.skills.events import content_segmented
 from kittingbot.perception.grasps import plan_grasps
 from kittingbot.perception.observation import observation_pose
 from kittingbot.perception.segmentation import PartKind, segment_content
@@ -39,6 +40,7 @@ def observe_content(ctx: SkillContext, task: PickTask | None, ms: MissionState) 
         for g in res.grasps
         if all(np.linalg.norm(g.T_world_grasp[:3, 3] - r) > ctx.p.skip_radius for r in mem.rejected)
     )
+    ctx.events.emit(content_segmented(ctx.robot.now(), seg, grasps))
     if not grasps:
         why = res.detail or "every graspable part was rejected before"
         return StepResult(Outcome.NOTHING_LEFT, f"{task.container}: {why}")
