@@ -45,7 +45,9 @@ def _cmd_render(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     from kittingbot.demo import run_demo
 
-    return run_demo(_scenario(args), args.seed, Path(args.out), console, args.replayable)
+    return run_demo(
+        _scenario(args), args.seed, Path(args.out), console, args.replayable, args.record
+    )
 
 
 def _cmd_scenarios(args: argparse.Namespace) -> int:
@@ -198,6 +200,11 @@ def build_parser() -> argparse.ArgumentParser:
     q = sub.add_parser("demo", help="the main job: run the showcase on the twin and report")
     scenario_args(q)
     q.add_argument("--replayable", action="store_true", help=REPLAYABLE_HELP)
+    q.add_argument(
+        "--record",
+        action="store_true",
+        help="record the mission as a ROS 2 bag (MCAP) in OUT/mission_bag/ (see docs/ros2.md)",
+    )
     q.add_argument("--out", default="out/demo", help="output folder (default: out/demo)")
     q.set_defaults(func=_cmd_demo)
 

@@ -10,6 +10,7 @@ decisions).
 
 from __future__ import annotations
 
+import shutil
 import time
 from pathlib import Path
 
@@ -65,12 +66,22 @@ def _table(out: MissionOutcome) -> Table:
     return table
 
 
+BAG_DIR = "mission_bag"
+"""Folder (in the output folder) of a recorded mission's ROS 2 bag."""
+
+
 def run_demo(
-    sc: Scenario, seed: int | None, out_dir: Path, console: Console, replayable: bool = False
+    sc: Scenario,
+    seed: int | None,
+    out_dir: Path,
+    console: Console,
+    replayable: bool = False,
+    record: bool = False,
 ) -> int:
     """Run the kitting mission of ``sc`` and write its files to ``out_dir`` (``replayable``: see
-    :meth:`~kittingbot.mission.skills.SkillParams.replayable`); exit code 0 when the mission is
-    done and every part the robot reports as kitted is in its compartment."""
+    :meth:`~kittingbot.mission.skills.SkillParams.replayable`; ``record``: the mission as a ROS 2
+    bag in ``out_dir/mission_bag/``); exit code 0 when the mission is done and every part the
+    robot reports as kitted is in its compartment."""
     console.print(
         f"[bold]kittingbot[/bold] demo — scenario [bold]{sc.name}[/bold]: {sc.description}"
     )
@@ -78,7 +89,10 @@ def run_demo(
     steps.mkdir(parents=True, exist_ok=True)
     for old in steps.glob("*.png"):
         old.unlink()
-    tm = TwinMission(sc, seed, SkillParams().replayable() if replayable else None)
+    bag = out_dir / BAG_DIR if record else None
+    if bag is not None and bag.exists():
+        shutil.rmtree(bag)
+    tm = TwinMission(sc, seed, SkillParams().replayable() if replayable else None, bag)
     console.print(f"world built and planners warmed up in {tm.setup_wall_s:.1f} s")
     console.print(
         "kit: " + ", ".join(f"{t.part_kind} from {t.container} → compartment {t.kit_slot}"
@@ -90,6 +104,13 @@ def run_demo(
     _save(tm.sim, out_dir / "overview.png")
     tm.close()
     console.print(_table(out))
+    if tm.recorder is not None:
+        f = tm.recorder.close()
+        n = sum(tm.recorder.counts.values())
+        console.print(
+            f"recorded {n} messages on {len(tm.recorder.counts)} topics: {f} "
+            f"({f.stat().st_size / 1e6:.0f} MB; open it in Foxglove with docs/foxglove_layout.json)"
+        )
     rep = out.report
     handed = sum(t.result == "handed_to_worker" for t in rep.tasks)
     console.print(

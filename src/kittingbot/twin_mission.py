@@ -11,7 +11,10 @@ from pathlib import Path
 
 from kittingbot.config import Scenario
 from kittingbot.core.rng import make_rng
+from kittingbot.execution.interface import RobotInterface
 from kittingbot.execution.sim_robot import SimRobot
+from kittingbot.io.mission_recorder import MissionRecorder, open_recording, report_steps
+from kittingbot.io.recording_robot import RecordingRobot
 from kittingbot.mission import Journal, MissionPlan, MissionReport, plan_from_scenario, run_mission
 from kittingbot.mission.fsm import State
 from kittingbot.mission.runner import Skill
@@ -53,16 +56,32 @@ class MissionOutcome:
 
 class TwinMission:
     """One mission of ``scenario`` on a fresh twin (``seed``: world, sensors and the skills'
-    rng)."""
+    rng); with ``record`` (a new folder) every reading, command and event of the mission goes
+    into a ROS 2 bag there (:mod:`kittingbot.io.mission_recorder`)."""
 
     def __init__(
-        self, scenario: Scenario, seed: int | None = None, params: SkillParams | None = None
+        self,
+        scenario: Scenario,
+        seed: int | None = None,
+        params: SkillParams | None = None,
+        record: Path | None = None,
     ) -> None:
         t0 = time.perf_counter()
         self.world: World = build_world(scenario, seed)
         self.sim = Simulation(self.world, seed=self.world.seed)
         self.robot = SimRobot(self.sim)
-        self.skills = KittingSkills(scenario, self.robot, make_rng(self.world.seed), params)
+        self.recorder: MissionRecorder | None = None
+        robot: RobotInterface = self.robot
+        if record is not None:  # every reading, command and event into a ROS 2 bag
+            self.recorder = open_recording(record, scenario, self.robot.now)
+            robot = RecordingRobot(
+                self.robot, self.recorder, lambda: self.skills.pose_estimate(),
+                1.0 / scenario.sensors.laser_rate_hz,
+            )  # fmt: skip
+        self.mission_robot = robot
+        self.skills = KittingSkills(
+            scenario, robot, make_rng(self.world.seed), params, events=self.recorder
+        )
         self.robot.base_pose_estimate = self.skills.pose_estimate
         self.plan = plan_from_scenario(scenario)
         self.setup_wall_s = time.perf_counter() - t0
@@ -70,16 +89,23 @@ class TwinMission:
     def run(self, wrap: Wrapper | None = None, journal_path: Path | None = None) -> MissionOutcome:
         """Run the mission to its end; ``wrap`` decorates every skill."""
         skills = self.skills.skills()
+        if self.recorder is not None:
+            rec = self.recorder
+            skills = {s: report_steps(rec, s, f) for s, f in skills.items()}
         if wrap is not None:
             skills = {s: wrap(s, f) for s, f in skills.items()}
         journal = Journal(journal_path or ":memory:")
         w0 = time.perf_counter()
-        report = run_mission(self.plan, skills, self.robot, journal)
+        report = run_mission(self.plan, skills, self.mission_robot, journal)
         wall = time.perf_counter() - w0
         journal.close()
+        if self.recorder is not None:
+            self.recorder.close()
         contents = kit_contents(self.sim, self.world)
         return MissionOutcome(self.plan, report, contents, self.setup_wall_s, wall)
 
     def close(self) -> None:
-        """Free the renderer."""
+        """Free the renderer (and finish the recording of a mission that did not end)."""
+        if self.recorder is not None and not self.recorder.closed:
+            self.recorder.close()
         self.sim.close()

@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
+from mission_bag import SensorCounter, check_mission_bag
 
 from kittingbot.assets.robot import (
     ARM_JOINTS,
@@ -99,11 +102,14 @@ def one_part_scenario():
     return apply_overrides(sc, ["kit.compartments=[{slot: 1, part: es1}]"])
 
 
-def test_the_robot_kits_one_support_by_sensing_alone_and_the_replayable_run_replays() -> None:
+def test_the_robot_kits_one_support_by_sensing_alone_and_the_replayable_run_replays(
+    tmp_path,
+) -> None:
     """A replayable mission (no compute charged, planners on iteration budgets) kits the support,
-    and run again from its seed takes the same steps at the same robot times to the same kit."""
+    and run again from its seed — recorded as a ROS 2 bag this time — takes the same steps at the
+    same robot times to the same kit; the bag holds every reading and command of that run."""
 
-    def run() -> tuple[list[str], MissionOutcome]:
+    def run(record: Path | None = None) -> tuple[list[str], MissionOutcome, SensorCounter]:
         steps: list[str] = []
 
         def wrap(state: State, skill: Skill) -> Skill:
@@ -114,20 +120,22 @@ def test_the_robot_kits_one_support_by_sensing_alone_and_the_replayable_run_repl
 
             return logged
 
-        tm = TwinMission(one_part_scenario(), seed=3, params=SkillParams().replayable())
+        tm = TwinMission(one_part_scenario(), 3, SkillParams().replayable(), record)
+        counter = SensorCounter(tm.robot)
         try:
-            return steps, tm.run(wrap)
+            return steps, tm.run(wrap), counter
         finally:
             tm.close()
 
-    steps, out = run()
+    steps, out, _ = run()
     assert out.report.state is State.DONE, out.report.reason
     assert [t.result for t in out.report.tasks] == ["kitted"]
     assert out.contents[1] == ("es1",)
     assert out.claims_confirmed and out.correct_compartments == 1
-    again, out2 = run()
+    again, out2, counter = run(tmp_path / "bag")
     assert again == steps
     assert out2.report.duration_s == out.report.duration_s and out2.contents == out.contents
+    check_mission_bag(tmp_path / "bag", counter, len(steps))
 
 
 @pytest.mark.slow

@@ -17,11 +17,13 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from kittingbot.config import Scenario
 from kittingbot.core.events import (
     BasePathPlanned,
     ContainersDetected,
     ContentSegmented,
     Event,
+    EventSink,
     StateEntered,
 )
 from kittingbot.core.records import (
@@ -33,9 +35,14 @@ from kittingbot.core.records import (
     RGBDFrame,
 )
 from kittingbot.core.transforms import invert, se2_to_T
+from kittingbot.execution.interface import RobotInterface
 from kittingbot.io import ros_msgs as rm
 from kittingbot.io.bag_writer import BagWriter
-from kittingbot.io.urdf import OPTICAL_SUFFIX, RobotTree
+from kittingbot.io.urdf import OPTICAL_SUFFIX, RobotTree, kmr_iiwa_tree, write_urdf
+from kittingbot.mission.fsm import MissionState, State
+from kittingbot.mission.plan import PickTask
+from kittingbot.mission.runner import Skill, StepResult
+from kittingbot.navigation import build_scenario_map
 
 F64 = NDArray[np.float64]
 
@@ -115,6 +122,11 @@ class MissionRecorder:
                 self._mimics.setdefault(j.mimic, []).append(j.name)
         self._urdf = urdf
         self._started = False
+        self._closed = False
+
+    def set_description(self, urdf: str) -> None:
+        """The URDF to publish on ``/robot_description`` (before :meth:`start`)."""
+        self._urdf = urdf
 
     @property
     def counts(self) -> dict[str, int]:
@@ -255,11 +267,18 @@ class MissionRecorder:
             )  # fmt: skip
             self._write(TOPIC_STATE, rm.string_msg(text))
 
+    @property
+    def closed(self) -> bool:
+        """True once the bag is finished."""
+        return self._closed
+
     def close(self) -> Path:
-        """Finish the bag; the path of its storage file."""
-        if not self._started:
-            self.start()
-        self.bag.close()
+        """Finish the bag (once); the path of its storage file."""
+        if not self._closed:
+            if not self._started:
+                self.start()
+            self.bag.close()
+            self._closed = True
         return self.bag.file
 
 
@@ -321,3 +340,31 @@ def _grasp_markers(ev: ContentSegmented) -> rm.Msg:
         out.append(rm.marker(ev.stamp, MAP_FRAME, "grasps", k, "ARROW", np.eye(4),
                              (0.008, 0.016, 0.02), rgba, pts))  # fmt: skip
     return rm.marker_array(out)
+
+
+def open_recording(path: Path, scenario: Scenario, clock: Callable[[], float]) -> MissionRecorder:
+    """A recorder of a mission of ``scenario`` into the new bag folder ``path``, started: the
+    robot's URDF written to ``path/urdf/`` (its meshes as ``file://`` URIs, so that a viewer on
+    this machine finds them) and published, the scenario's map on ``/map``, the static TF."""
+    tree = kmr_iiwa_tree()
+    rec = MissionRecorder(path, tree, clock, urdf="")
+    urdf_path = write_urdf(tree, path / "urdf", (path / "urdf" / "meshes").resolve().as_uri() + "/")
+    rec.set_description(urdf_path.read_text())
+    grid = build_scenario_map(scenario).grid
+    rec.start((grid.data, grid.resolution, (grid.origin[0], grid.origin[1])))
+    return rec
+
+
+def report_steps(sink: EventSink, skill_state: State, skill: Skill) -> Skill:
+    """``skill`` reporting its state to ``sink`` when it starts and when it ends (with its
+    outcome and reason)."""
+
+    def run(robot: RobotInterface, task: PickTask | None, ms: MissionState) -> StepResult:
+        sink.emit(StateEntered(robot.now(), skill_state.value, ms.task))
+        res = skill(robot, task, ms)
+        sink.emit(
+            StateEntered(robot.now(), skill_state.value, ms.task, res.outcome.value, res.reason)
+        )
+        return res
+
+    return run

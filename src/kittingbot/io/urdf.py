@@ -184,6 +184,11 @@ def robot_tree_from_mjcf(
             continue
         in_tree.add(b)
         links.append(_link(m, b, body_name(b)))
+        if b != rid:
+            parent = body_name(int(m.body_parentid[b]))
+            joints.append(
+                _body_joint(m, path, b, parent, body_name(b), velocity, effort, mimic, act_force)
+            )
         for sid in np.flatnonzero(m.site_bodyid == b):
             s = m.site(int(sid))
             links.append(Link(s.name, None))
@@ -199,43 +204,41 @@ def robot_tree_from_mjcf(
                 Joint(f"{frame}_joint", "fixed", body_name(b), frame,
                       _pose(c.pos, c.quat) @ MJCAM_TO_OPTICAL, np.zeros(3))
             )  # fmt: skip
-        if b == rid:
-            continue
-        T_parent_body = _pose(m.body_pos[b], m.body_quat[b])
-        parent = body_name(int(m.body_parentid[b]))
-        jn = int(m.body_jntnum[b])
-        if jn == 0:
-            joints.append(
-                Joint(f"{body_name(b)}_fixed", "fixed", parent, body_name(b), T_parent_body,
-                      np.zeros(3))
-            )  # fmt: skip
-            continue
-        j = m.jnt(int(m.body_jntadr[b]))
-        kind = {int(mujoco.mjtJoint.mjJNT_HINGE): "revolute",
-                int(mujoco.mjtJoint.mjJNT_SLIDE): "prismatic"}.get(int(j.type[0]))  # fmt: skip
-        if jn > 1 or kind is None:
-            raise InputError(
-                f"{path}: body {body_name(b)!r} has {jn} joint(s) of type {int(j.type[0])}; "
-                "URDF needs one hinge or slide per link"
-            )
-        if np.linalg.norm(j.pos) > 1e-12 or abs(float(m.qpos0[j.qposadr[0]])) > 1e-12:
-            raise InputError(
-                f"{path}: joint {j.name!r} is off its body's origin or has a reference "
-                "position; URDF joints sit at the child link's origin at q = 0"
-            )
-        limited = bool(j.limited[0])
-        lo, hi = (float(j.range[0]), float(j.range[1])) if limited else (-math.pi, math.pi)
-        frc = float(m.jnt_actfrcrange[j.id][1]) if m.jnt_actfrclimited[j.id] else 0.0
-        joints.append(
-            Joint(
-                j.name, kind, parent, body_name(b), T_parent_body, np.array(j.axis, np.float64),
-                lo, hi, float(velocity.get(j.name, DEFAULT_VELOCITY)),
-                float(effort.get(j.name, frc or act_force.get(j.name, 0.0))),
-                mimic.get(j.name, ""),
-            )
-        )  # fmt: skip
     return RobotTree(m.names[: m.names.index(b"\x00")].decode() or "robot", ROOT_LINK,
                      tuple(links), tuple(joints))  # fmt: skip
+
+
+def _body_joint(
+    m: mujoco.MjModel, path: Path, b: int, parent: str, child: str,
+    velocity: Mapping[str, float], effort: Mapping[str, float], mimic: Mapping[str, str],
+    act_force: Mapping[str, float],
+) -> Joint:  # fmt: skip
+    """The joint that carries body ``b`` (named ``child``) on its parent (a fixed one if none)."""
+    T_parent_body = _pose(m.body_pos[b], m.body_quat[b])
+    jn = int(m.body_jntnum[b])
+    if jn == 0:
+        return Joint(f"{child}_fixed", "fixed", parent, child, T_parent_body, np.zeros(3))
+    j = m.jnt(int(m.body_jntadr[b]))
+    kind = {int(mujoco.mjtJoint.mjJNT_HINGE): "revolute",
+            int(mujoco.mjtJoint.mjJNT_SLIDE): "prismatic"}.get(int(j.type[0]))  # fmt: skip
+    if jn > 1 or kind is None:
+        raise InputError(
+            f"{path}: body {child!r} has {jn} joint(s) of type {int(j.type[0])}; "
+            "URDF needs one hinge or slide per link"
+        )
+    if np.linalg.norm(j.pos) > 1e-12 or abs(float(m.qpos0[j.qposadr[0]])) > 1e-12:
+        raise InputError(
+            f"{path}: joint {j.name!r} is off its body's origin or has a reference "
+            "position; URDF joints sit at the child link's origin at q = 0"
+        )
+    limited = bool(j.limited[0])
+    lo, hi = (float(j.range[0]), float(j.range[1])) if limited else (-math.pi, math.pi)
+    frc = float(m.jnt_actfrcrange[j.id][1]) if m.jnt_actfrclimited[j.id] else 0.0
+    return Joint(
+        j.name, kind, parent, child, T_parent_body, np.array(j.axis, np.float64), lo, hi,
+        float(velocity.get(j.name, DEFAULT_VELOCITY)),
+        float(effort.get(j.name, frc or act_force.get(j.name, 0.0))), mimic.get(j.name, ""),
+    )  # fmt: skip
 
 
 def _mimics(md: mujoco.MjModel) -> dict[str, str]:
