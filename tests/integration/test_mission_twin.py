@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from mission_bag import SensorCounter, check_mission_bag
 
+from kittingbot.apps.twin_mission import MissionOutcome, TwinMission
 from kittingbot.assets.robot import (
     ARM_JOINTS,
     KIT_BOXES,
@@ -28,7 +29,6 @@ from kittingbot.planning.kinematics import solve_ik
 from kittingbot.planning.robots import kit_slots_in_base, kmr_iiwa_arm
 from kittingbot.sim.kit_check import kit_contents, part_truths
 from kittingbot.sim.simulation import Simulation
-from kittingbot.twin_mission import MissionOutcome, TwinMission
 
 pytestmark = pytest.mark.integration
 
