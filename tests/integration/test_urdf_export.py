@@ -175,3 +175,22 @@ def test_export_urdf_command(tmp_path) -> None:
         assert float(joints[name].find("limit").get("velocity")) == pytest.approx(v)
     meshes = [m.get("filename") for m in root.iter("mesh")]
     assert meshes and all((tmp_path / f).is_file() for f in meshes)
+
+
+def test_the_tree_the_recorder_publishes_as_tf_equals_the_urdf(exported) -> None:
+    """RobotTree.link_poses (the recorder's /tf) agrees with the URDF file, and the pan and tilt
+    recovered from the PTSS pose (the recorder's pan-tilt transforms) are the joint angles."""
+    from kittingbot.io.mission_recorder import ptu_angles
+
+    tree = robot_tree_from_mjcf(ROBOT_XML, BASE_BODY)
+    m = mujoco.MjModel.from_xml_path(str(ROBOT_XML))
+    rng = np.random.default_rng(11)
+    for _ in range(10):
+        q = _random_q(m, rng)
+        ours = tree.link_poses(q)
+        theirs, _ = _urdf_fk(exported, q)
+        for name, T in theirs.items():
+            np.testing.assert_allclose(ours[name], T, atol=1e-9, err_msg=name)
+        pan, tilt = ptu_angles(tree, ours["ptss_rgbd_optical_frame"])
+        assert pan == pytest.approx(q["ptu_pan"], abs=1e-9)
+        assert tilt == pytest.approx(q["ptu_tilt"], abs=1e-9)

@@ -21,6 +21,7 @@ PACKAGE_ORDER: tuple[frozenset[str], ...] = tuple(
         "planning navigation",
         "execution",
         "mission",
+        "io",
         "apps",
         "report bench",
         "cli",

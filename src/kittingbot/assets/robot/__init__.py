@@ -13,7 +13,7 @@ from pathlib import Path
 
 from kittingbot.core.records import CameraInfo
 
-ROBOT_XML: Path = Path(__file__).with_name("kmr_iiwa.xml")
+ROBOT_XML: Path = Path(__file__).parents[2] / "robots" / "kmr_iiwa" / "kmr_iiwa.xml"
 """The standalone MJCF of the robot (``<mujoco model="kmr_iiwa">``), names as in docs/twin.md."""
 
 BASE_BODY = "base"
