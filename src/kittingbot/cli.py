@@ -15,6 +15,7 @@ from rich.console import Console
 
 from kittingbot.bench.runner import SUITES
 from kittingbot.core.errors import InputError, KittingbotError
+from kittingbot.core.records import RGBDFrame
 
 console = Console()
 err_console = Console(stderr=True)
@@ -108,36 +109,55 @@ def _size(text: str) -> tuple[float, float, float]:
     return (values[0], values[1], values[2])
 
 
-def _cmd_detect_container(args: argparse.Namespace) -> int:
-    from kittingbot.perception.detect_cli import detect_container_files, detect_container_frame
-
-    if (args.model is None) == (args.size is None):
-        raise InputError("detect-container: give exactly one of --model NAME and --size L,W,H")
-    size = _size(args.size) if args.size is not None else None
+def _frame(args: argparse.Namespace, command: str) -> tuple[RGBDFrame, bool]:
+    """The RGB-D frame of ``--rgb/--depth/--camera-info`` or of ``--bag`` with its topics, and
+    whether its pose in the world is known."""
     files = (args.rgb, args.depth, args.camera_info)
     topics = (args.rgb_topic, args.depth_topic, args.info_topic)
     if args.bag is None:
         if None in files:
             raise InputError(
-                "detect-container: give --rgb, --depth and --camera-info, or --bag with "
+                f"{command}: give --rgb, --depth and --camera-info, or --bag with "
                 "--rgb-topic, --depth-topic and --info-topic"
             )
-        return detect_container_files(
-            Path(args.rgb), Path(args.depth), Path(args.camera_info), args.model, size,
-            args.depth_scale, Path(args.out), console,
-        )  # fmt: skip
-    from kittingbot.io.bag_reader import read_bag_frame
+        from kittingbot.sensors.frame_io import read_rgbd_files
 
+        return read_rgbd_files(Path(args.rgb), Path(args.depth), Path(args.camera_info),
+                               args.depth_scale)  # fmt: skip
     if None in topics or any(f is not None for f in files):
         raise InputError(
-            "detect-container: --bag needs --rgb-topic, --depth-topic and --info-topic "
+            f"{command}: --bag needs --rgb-topic, --depth-topic and --info-topic "
             "(and no --rgb, --depth, --camera-info)"
         )
+    from kittingbot.io.bag_reader import read_bag_frame
+
     frame = read_bag_frame(
         Path(args.bag), args.rgb_topic, args.depth_topic, args.info_topic, args.frame_index,
         args.depth_scale,
     )  # fmt: skip
-    return detect_container_frame(frame, args.model, size, False, Path(args.out), console)
+    return frame, False
+
+
+def _container(args: argparse.Namespace, command: str) -> tuple[float, float, float] | None:
+    if (args.model is None) == (args.size is None):
+        raise InputError(f"{command}: give exactly one of --model NAME and --size L,W,H")
+    return _size(args.size) if args.size is not None else None
+
+
+def _cmd_detect_container(args: argparse.Namespace) -> int:
+    from kittingbot.perception.detect_cli import detect_container_frame
+
+    size = _container(args, "detect-container")
+    frame, in_world = _frame(args, "detect-container")
+    return detect_container_frame(frame, args.model, size, in_world, Path(args.out), console)
+
+
+def _cmd_segment(args: argparse.Namespace) -> int:
+    from kittingbot.perception.segment_cli import segment_frame
+
+    size = _container(args, "segment")
+    frame, in_world = _frame(args, "segment")
+    return segment_frame(frame, args.model, size, args.kind, in_world, Path(args.out), console)
 
 
 def _cmd_export_urdf(args: argparse.Namespace) -> int:
@@ -227,26 +247,33 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--resolution", type=float, default=0.025, help="cell size in m")
     q.set_defaults(func=_cmd_map)
 
+    def frame_args(q: argparse.ArgumentParser) -> None:
+        q.add_argument("--rgb", default=None, help="colour image (PNG/JPEG)")
+        q.add_argument("--depth", default=None, help="16-bit PNG (--depth-scale) or .npy in m")
+        q.add_argument("--camera-info", default=None, help="JSON: fx, fy, cx, cy [, T_world_cam]")
+        q.add_argument("--bag", default=None, help="or a ROS 2 bag (folder, .mcap or .db3) with")
+        q.add_argument("--rgb-topic", default=None, help="its colour Image/CompressedImage topic,")
+        q.add_argument("--depth-topic", default=None, help="its depth Image topic (16UC1, 32FC1),")
+        q.add_argument("--info-topic", default=None, help="its CameraInfo topic")
+        q.add_argument(
+            "--frame-index", type=int, default=0, help="which colour message of the bag (default 0)"
+        )
+        q.add_argument(
+            "--depth-scale", type=float, default=0.001, help="m per 16-bit depth unit (0.001)"
+        )
+        q.add_argument("--model", default=None, help="built-in container type, e.g. 'RL-KLT 6147'")
+        q.add_argument("--size", default=None, help="or the outer size L,W,H in m")
+
     q = sub.add_parser("detect-container", help="detect containers in a real or rendered frame")
-    q.add_argument("--rgb", default=None, help="colour image (PNG/JPEG)")
-    q.add_argument(
-        "--depth", default=None, help="16-bit PNG (see --depth-scale) or float .npy in m"
-    )
-    q.add_argument("--camera-info", default=None, help="JSON with fx, fy, cx, cy [, T_world_cam]")
-    q.add_argument("--bag", default=None, help="or a ROS 2 bag (folder, .mcap or .db3) with")
-    q.add_argument("--rgb-topic", default=None, help="its colour Image or CompressedImage topic,")
-    q.add_argument("--depth-topic", default=None, help="its depth Image topic (16UC1, 32FC1),")
-    q.add_argument("--info-topic", default=None, help="its CameraInfo topic")
-    q.add_argument(
-        "--frame-index", type=int, default=0, help="which colour message of the bag (default 0)"
-    )
-    q.add_argument("--model", default=None, help="built-in container type, e.g. 'RL-KLT 6147'")
-    q.add_argument("--size", default=None, help="or the outer size L,W,H in m")
-    q.add_argument(
-        "--depth-scale", type=float, default=0.001, help="m per 16-bit depth unit (0.001)"
-    )
+    frame_args(q)
     q.add_argument("--out", default="out/detect", help="folder for the overlay image")
     q.set_defaults(func=_cmd_detect_container)
+
+    q = sub.add_parser("segment", help="segment a container's parts and rank their grasps")
+    frame_args(q)
+    q.add_argument("--kind", default="support", help="the parts: support or pipe (default support)")
+    q.add_argument("--out", default="out/segment", help="folder for the overlay image")
+    q.set_defaults(func=_cmd_segment)
 
     q = sub.add_parser("export-urdf", help="write the twin's KMR iiwa as URDF with its meshes")
     q.add_argument("--out", default="out/urdf", help="output folder (default: out/urdf)")

@@ -125,3 +125,29 @@ def test_bag_input_errors_are_one_sentence(tmp_path, capsys) -> None:
     assert "has 2 message(s), no index 2" in capsys.readouterr().err
     assert main([*base[:3], "--size", SIZE]) == 2
     assert "--bag needs --rgb-topic" in capsys.readouterr().err
+
+
+def test_segment_reads_the_bag_as_it_reads_the_png_files(tmp_path, monkeypatch) -> None:
+    """``segment`` on the bag and on the PNG files: the same container, parts (here clusters of
+    pins that fit no support, with their reasons) and grasps."""
+    bag = tmp_path / "bag"
+    _write_bag(bag, "mcap", "raw")
+    info = tmp_path / "info.json"
+    info.write_text((FRAME / "info.json").read_text())
+    common = ["--size", SIZE, "--depth-scale", "0.0001", "--kind", "support"]
+    outputs = []
+    for source in (
+        ["--rgb", str(FRAME / "rgb.png"), "--depth", str(FRAME / "depth.png"),
+         "--camera-info", str(info)],
+        ["--bag", str(bag), "--rgb-topic", "/zivid/color", "--depth-topic", "/zivid/depth",
+         "--info-topic", "/zivid/info"],
+    ):  # fmt: skip
+        buf = io.StringIO()
+        monkeypatch.setattr(cli, "console", Console(file=buf, width=300, color_system=None))
+        code = main(["segment", *source, *common, "--out", str(tmp_path / "out")])
+        outputs.append((code, _lines(buf.getvalue())))
+    assert outputs[0] == outputs[1]
+    code, lines = outputs[0]
+    assert lines[0].startswith("container: box") and "camera optical frame" in lines[0]
+    assert any(ln.startswith(("part 1:", "not a part 1:")) for ln in lines), lines
+    assert (tmp_path / "out" / "segments_overlay.png").is_file()

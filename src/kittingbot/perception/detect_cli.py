@@ -20,11 +20,11 @@ from rich.console import Console
 
 from kittingbot.assets.containers import ContainerModel, klt
 from kittingbot.core.errors import InputError
-from kittingbot.core.records import CameraInfo, RGBDFrame
+from kittingbot.core.records import RGBDFrame
 from kittingbot.perception.container_model import from_wall
 from kittingbot.perception.container_params import DetectorParams
 from kittingbot.perception.containers import detect_containers, overlay_image
-from kittingbot.sensors.frame_io import read_camera_info, read_depth, read_rgb
+from kittingbot.sensors.frame_io import read_rgbd_files
 
 DEFAULT_WALL = 0.025
 """Wall thickness (m) of a container given only by its outer size (a KLT's is 16–27 mm)."""
@@ -66,34 +66,11 @@ def detect_container_files(
     Returns 0 with a detection, 1 with none (its reason printed), 2 on bad input (one sentence).
     """
     try:
-        if not (np.isfinite(depth_scale) and depth_scale > 0):
-            raise InputError(
-                f"depth scale must be a positive number of m per unit, got {depth_scale}"
-            )
-        color = read_rgb(rgb)
-        z = read_depth(depth, depth_scale)
-        info, T_world_cam = read_camera_info(camera_info)
-        if info.width == 0 and info.height == 0:
-            info = CameraInfo(z.shape[1], z.shape[0], info.fx, info.fy, info.cx, info.cy)
-        if color.shape[:2] != z.shape:
-            raise InputError(
-                f"{rgb} is {color.shape[1]}×{color.shape[0]} but {depth} is "
-                f"{z.shape[1]}×{z.shape[0]}; colour and depth must be registered"
-            )
-        if (info.width, info.height) != (z.shape[1], z.shape[0]):
-            raise InputError(
-                f"{camera_info} gives {info.width}×{info.height} but the images are "
-                f"{z.shape[1]}×{z.shape[0]}"
-            )
-        frame = RGBDFrame(
-            color, z, info, np.eye(4) if T_world_cam is None else T_world_cam, 0.0, "file"
-        )
+        frame, in_world = read_rgbd_files(rgb, depth, camera_info, depth_scale)
     except InputError as e:
         console.print(f"error: {e}", markup=False)
         return 2
-    return detect_container_frame(
-        frame, model_name, size, T_world_cam is not None, out_dir, console, seed
-    )
+    return detect_container_frame(frame, model_name, size, in_world, out_dir, console, seed)
 
 
 def detect_container_frame(

@@ -132,6 +132,34 @@ def read_rgb(path: Path) -> NDArray[np.uint8]:
     return np.asarray(cv2.cvtColor(img, cv2.COLOR_BGR2RGB), dtype=np.uint8)
 
 
+def read_rgbd_files(
+    rgb: Path, depth: Path, camera_info: Path, depth_scale: float = 0.001
+) -> tuple[RGBDFrame, bool]:
+    """A frame from a colour image, a depth image (:func:`read_depth`) and a camera info JSON,
+    and whether the info gave ``T_world_cam`` (else the frame is in the camera's optical frame,
+    identity). InputError if the depth scale is no positive number or the three disagree in
+    size."""
+    if not (np.isfinite(depth_scale) and depth_scale > 0):
+        raise InputError(f"depth scale must be a positive number of m per unit, got {depth_scale}")
+    color = read_rgb(rgb)
+    z = read_depth(depth, depth_scale)
+    info, T_world_cam = read_camera_info(camera_info)
+    if info.width == 0 and info.height == 0:
+        info = CameraInfo(z.shape[1], z.shape[0], info.fx, info.fy, info.cx, info.cy)
+    if color.shape[:2] != z.shape:
+        raise InputError(
+            f"{rgb} is {color.shape[1]}×{color.shape[0]} but {depth} is "
+            f"{z.shape[1]}×{z.shape[0]}; colour and depth must be registered"
+        )
+    if (info.width, info.height) != (z.shape[1], z.shape[0]):
+        raise InputError(
+            f"{camera_info} gives {info.width}×{info.height} but the images are "
+            f"{z.shape[1]}×{z.shape[0]}"
+        )
+    T = np.eye(4) if T_world_cam is None else T_world_cam
+    return RGBDFrame(color, z, info, T, 0.0, "file"), T_world_cam is not None
+
+
 def write_scan(scan: LaserScan, path: Path) -> None:
     """A laser scan as JSON (ranges with null for no return)."""
     path.parent.mkdir(parents=True, exist_ok=True)
