@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 import pytest
-from mission_bag import SensorCounter, check_mission_bag
 
 from kittingbot.apps.twin_mission import MissionOutcome, TwinMission
 from kittingbot.assets.robot import (
@@ -16,6 +16,7 @@ from kittingbot.assets.robot import (
     KLT_INNER,
     WRIST_CAMERA,
 )
+from kittingbot.bench.recording_suite import CallCounter, check_bag
 from kittingbot.config import apply_overrides, load_scenario
 from kittingbot.core.rng import make_rng
 from kittingbot.core.transforms import se2_to_T
@@ -109,7 +110,7 @@ def test_the_robot_kits_one_support_by_sensing_alone_and_the_replayable_run_repl
     and run again from its seed — recorded as a ROS 2 bag this time — takes the same steps at the
     same robot times to the same kit; the bag holds every reading and command of that run."""
 
-    def run(record: Path | None = None) -> tuple[list[str], MissionOutcome, SensorCounter]:
+    def run(record: Path | None = None) -> tuple[list[str], MissionOutcome, CallCounter]:
         steps: list[str] = []
 
         def wrap(state: State, skill: Skill) -> Skill:
@@ -121,7 +122,7 @@ def test_the_robot_kits_one_support_by_sensing_alone_and_the_replayable_run_repl
             return logged
 
         tm = TwinMission(one_part_scenario(), 3, SkillParams().replayable(), record)
-        counter = SensorCounter(tm.robot)
+        counter = CallCounter(tm.robot)
         try:
             return steps, tm.run(wrap), counter
         finally:
@@ -135,7 +136,27 @@ def test_the_robot_kits_one_support_by_sensing_alone_and_the_replayable_run_repl
     again, out2, counter = run(tmp_path / "bag")
     assert again == steps
     assert out2.report.duration_s == out.report.duration_s and out2.contents == out.contents
-    check_mission_bag(tmp_path / "bag", counter, len(steps))
+    check = check_bag(tmp_path / "bag", counter, len(steps))
+    assert check.problems == ()
+    assert counter.calls["rgbd:ptss_rgbd"] > 0 and counter.calls["rgbd:wrist_rgbd"] > 0
+    assert check.types["/ptss/color/image_raw/compressed"] == "sensor_msgs/msg/CompressedImage"
+    assert check.types["/map"] == "nav_msgs/msg/OccupancyGrid"
+    assert check.types["/tf"] == "tf2_msgs/msg/TFMessage"
+    layout = json.loads((Path(__file__).parents[2] / "docs" / "foxglove_layout.json").read_text())
+    topics = _layout_topics(layout)
+    assert topics and topics <= set(check.types), topics - set(check.types)
+
+
+def _layout_topics(node: object) -> set[str]:
+    """The topics a Foxglove layout refers to (strings and keys like ``/a/b`` or a message path
+    ``/a/b.field``)."""
+    if isinstance(node, dict):
+        return set().union(*(_layout_topics(k) | _layout_topics(v) for k, v in node.items()))
+    if isinstance(node, list):
+        return set().union(*(_layout_topics(v) for v in node))
+    if isinstance(node, str) and node.startswith("/") and " " not in node:
+        return {node.split(".")[0]}
+    return set()
 
 
 @pytest.mark.slow

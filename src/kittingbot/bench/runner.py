@@ -24,6 +24,7 @@ SUITES = {
     "replanning": "replanning_suite",
     "navigation": "nav_suite",
     "mission": "mission_suite",
+    "recording": "recording_suite",
 }
 """Suite name → module of ``kittingbot.bench`` whose ``run(n, seed, console)`` runs it."""
 
