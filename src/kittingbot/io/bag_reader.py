@@ -14,6 +14,7 @@ from rosbags.rosbag2.errors import ReaderError
 from kittingbot.core.errors import InputError
 from kittingbot.core.records import RGBDFrame
 from kittingbot.io import ros_msgs as rm
+from kittingbot.sensors.frame_io import registered_frame
 
 COLOR_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
 DEPTH_TYPES = ("sensor_msgs/msg/Image",)
@@ -69,18 +70,9 @@ def read_bag_frame(
     color = rm.color_from_msg(color_msg, f"{path} {rgb_topic}")
     depth = rm.depth_from_msg(depth_msg, f"{path} {depth_topic}", depth_scale)
     info = rm.camera_info_from_msg(info_msg)
-    if color.shape[:2] != depth.shape:
-        raise InputError(
-            f"{path}: {rgb_topic} is {color.shape[1]}×{color.shape[0]} but {depth_topic} is "
-            f"{depth.shape[1]}×{depth.shape[0]}; colour and depth must be registered"
-        )
-    if (info.width, info.height) != (depth.shape[1], depth.shape[0]):
-        raise InputError(
-            f"{path}: {info_topic} gives {info.width}×{info.height} but the images are "
-            f"{depth.shape[1]}×{depth.shape[0]}"
-        )
-    frame_id = color_msg.header.frame_id or rgb_topic
-    return RGBDFrame(color, depth, info, np.eye(4), t, frame_id)
+    camera = color_msg.header.frame_id or rgb_topic
+    names = (f"{path} {rgb_topic}", f"{path} {depth_topic}", f"{path} {info_topic}")
+    return registered_frame(color, depth, info, np.eye(4), t, camera, names)
 
 
 def _nearest(msgs: Iterator[rm.Msg], t: float) -> rm.Msg | None:

@@ -98,8 +98,8 @@ class MissionRecorder:
 
     ``tree``: the robot (its fixed joints go to ``/tf_static``, its moving ones to ``/tf`` with
     each joint reading); ``clock``: the robot's clock (s), the log time of every message;
-    ``urdf``: the robot description published on ``/robot_description``; ``jpeg_quality`` of
-    the colour images.
+    ``jpeg_quality`` of the colour images. The robot description (:meth:`set_description`) is
+    published on ``/robot_description``.
     """
 
     def __init__(
@@ -107,7 +107,6 @@ class MissionRecorder:
         path: Path,
         tree: RobotTree,
         clock: Callable[[], float],
-        urdf: str = "",
         jpeg_quality: int = 90,
         storage: str = "mcap",
     ) -> None:
@@ -120,7 +119,7 @@ class MissionRecorder:
         for j in tree.joints:
             if j.mimic:
                 self._mimics.setdefault(j.mimic, []).append(j.name)
-        self._urdf = urdf
+        self._urdf = ""
         self._started = False
         self._closed = False
 
@@ -347,7 +346,7 @@ def open_recording(path: Path, scenario: Scenario, clock: Callable[[], float]) -
     robot's URDF written to ``path/urdf/`` (its meshes as ``file://`` URIs, so that a viewer on
     this machine finds them) and published, the scenario's map on ``/map``, the static TF."""
     tree = kmr_iiwa_tree()
-    rec = MissionRecorder(path, tree, clock, urdf="")
+    rec = MissionRecorder(path, tree, clock)
     urdf_path = write_urdf(tree, path / "urdf", (path / "urdf" / "meshes").resolve().as_uri() + "/")
     rec.set_description(urdf_path.read_text())
     grid = build_scenario_map(scenario).grid

@@ -146,18 +146,36 @@ def read_rgbd_files(
     info, T_world_cam = read_camera_info(camera_info)
     if info.width == 0 and info.height == 0:
         info = CameraInfo(z.shape[1], z.shape[0], info.fx, info.fy, info.cx, info.cy)
-    if color.shape[:2] != z.shape:
-        raise InputError(
-            f"{rgb} is {color.shape[1]}×{color.shape[0]} but {depth} is "
-            f"{z.shape[1]}×{z.shape[0]}; colour and depth must be registered"
-        )
-    if (info.width, info.height) != (z.shape[1], z.shape[0]):
-        raise InputError(
-            f"{camera_info} gives {info.width}×{info.height} but the images are "
-            f"{z.shape[1]}×{z.shape[0]}"
-        )
     T = np.eye(4) if T_world_cam is None else T_world_cam
-    return RGBDFrame(color, z, info, T, 0.0, "file"), T_world_cam is not None
+    frame = registered_frame(
+        color, z, info, T, 0.0, "file", (str(rgb), str(depth), str(camera_info))
+    )
+    return frame, T_world_cam is not None
+
+
+def registered_frame(
+    color: NDArray[np.uint8],
+    depth: F32,
+    info: CameraInfo,
+    T_world_cam: NDArray[np.float64],
+    stamp: float,
+    camera: str,
+    names: tuple[str, str, str],
+) -> RGBDFrame:
+    """The frame of a colour image, a depth image and intrinsics that must agree in size;
+    otherwise an InputError naming the colour, depth and camera info sources (``names``)."""
+    rgb, dep, inf = names
+    if color.shape[:2] != depth.shape:
+        raise InputError(
+            f"{rgb} is {color.shape[1]}×{color.shape[0]} but {dep} is "
+            f"{depth.shape[1]}×{depth.shape[0]}; colour and depth must be registered"
+        )
+    if (info.width, info.height) != (depth.shape[1], depth.shape[0]):
+        raise InputError(
+            f"{inf} gives {info.width}×{info.height} but the images are "
+            f"{depth.shape[1]}×{depth.shape[0]}"
+        )
+    return RGBDFrame(color, depth, info, T_world_cam, stamp, camera)
 
 
 def write_scan(scan: LaserScan, path: Path) -> None:
