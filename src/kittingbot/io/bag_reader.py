@@ -54,11 +54,13 @@ def read_bag_frame(
         raise InputError(f"frame index {index}: must be 0 or more")
     try:
         with AnyReader([path], default_typestore=rm.TYPESTORE) as reader:
-            colors = list(_messages(reader, path, rgb_topic, COLOR_TYPES))
-            if index >= len(colors):
-                raise InputError(f"{path}: {rgb_topic} has {len(colors)} message(s), no index "
-                                 f"{index}")  # fmt: skip
-            color_msg = colors[index]
+            color_msg, n = None, 0
+            for n, msg in enumerate(_messages(reader, path, rgb_topic, COLOR_TYPES), start=1):
+                if n == index + 1:
+                    color_msg = msg
+                    break
+            if color_msg is None:
+                raise InputError(f"{path}: {rgb_topic} has {n} message(s), no index {index}")
             t = rm.seconds(color_msg.header.stamp)
             depth_msg = _nearest(_messages(reader, path, depth_topic, DEPTH_TYPES), t)
             info_msg = _nearest(_messages(reader, path, info_topic, INFO_TYPES), t)

@@ -206,7 +206,6 @@ def color_from_msg(msg: Msg, where: str) -> NDArray[np.uint8]:
         "rgba8": (4, cv2.COLOR_RGBA2RGB),
         "bgra8": (4, cv2.COLOR_BGRA2RGB),
         "mono8": (1, cv2.COLOR_GRAY2RGB),
-        "8uc3": (3, None),
     }
     if enc not in convert:
         raise InputError(f"{where}: colour encoding '{msg.encoding}' is not one of "
