@@ -5,12 +5,13 @@ and a recording is read back by rosbags from the folder and from the .mcap alone
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from kittingbot.assets.robot import ARM_JOINTS
+from kittingbot.assets.robot import ARM_JOINTS, PTU_JOINTS
 from kittingbot.bench.recording_suite import CallCounter, check_bag
 from kittingbot.config import load_scenario
 from kittingbot.core.events import (
@@ -22,19 +23,36 @@ from kittingbot.core.events import (
     PartSeen,
 )
 from kittingbot.core.records import JointTrajectory
+from kittingbot.core.transforms import se2_to_T
 from kittingbot.execution.fake_robot import FakeRobot
 from kittingbot.io import ros_msgs as rm
 from kittingbot.io.mission_recorder import open_recording, report_steps
 from kittingbot.io.recording_robot import RecordingRobot
+from kittingbot.io.urdf import kmr_iiwa_tree
 from kittingbot.mission.fsm import MissionState, Outcome, State
 from kittingbot.mission.runner import StepResult
 
+ESTIMATE = np.array([1.01, 2.0, 0.3])
+"""The base pose estimate the session's frames are posed by (the odometry starts at 1.0)."""
 
-def _session(tmp_path, bypass: bool):  # type: ignore[no-untyped-def]
+
+def _session(tmp_path, bypass: bool, posed: bool = True):  # type: ignore[no-untyped-def]
+    """A step of calls through the recorder on the FakeRobot (its frames posed in the map as
+    SimRobot poses them if ``posed``, else left at identity), ``bypass``: one reading more that
+    does not go through the recorder."""
     fake = FakeRobot(base_pose=np.array([1.0, 2.0, 0.3]))
+    if posed:
+        tree, unposed, ptu_state = kmr_iiwa_tree(), fake.rgbd, fake.ptu_state  # not counted
+
+        def rgbd(camera: str):  # type: ignore[no-untyped-def]
+            ptu = tree.link_poses(dict(zip(PTU_JOINTS, ptu_state().position, strict=True)))
+            T = se2_to_T(*ESTIMATE) @ ptu[f"{camera}_optical_frame"]
+            return replace(unposed(camera), T_world_cam=T)
+
+        fake.rgbd = rgbd  # type: ignore[method-assign]
     counter = CallCounter(fake)
     rec = open_recording(tmp_path / "bag", load_scenario("compact"), fake.now)
-    robot = RecordingRobot(fake, rec, pose_estimate=lambda: np.array([1.01, 2.0, 0.3]))
+    robot = RecordingRobot(fake, rec, pose_estimate=lambda: ESTIMATE)
 
     def skill(r, task, ms):  # type: ignore[no-untyped-def]
         for _ in range(3):
@@ -81,6 +99,9 @@ def test_every_call_through_the_recorder_is_in_the_bag_and_a_bypass_is_found(tmp
     counter, bag = _session(tmp_path / "b", bypass=True)
     problems = check_bag(bag, counter, 1).problems
     assert problems == ("/lbr/joint_states: 1 messages for 2 calls",)
+    counter, bag = _session(tmp_path / "c", bypass=False, posed=False)
+    problems = check_bag(bag, counter, 1).problems
+    assert problems == ("/tf: map → PTSS optical frame is not the last PTSS frame's pose",)
 
 
 def test_events_and_the_robot_description_read_back(tmp_path) -> None:

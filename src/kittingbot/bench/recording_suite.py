@@ -7,9 +7,11 @@ frame, a scan per scanner and ``laser_scans`` call, joint states, odometry, velo
 commands), two ``/mission/state`` messages per FSM step, the map, the static TF and the robot
 description once, the TF, base paths and the detection, segment, grasp and arm-trajectory
 markers; every message must deserialize, log times never decrease, and the first frame of each
-camera must come back (depth to the mm, the JPEG colour within 4 grey levels on average).
-Metrics: ``bag_mb`` (size of the ``.mcap``; target ≤ 300), messages, PTSS frames, problems
-found (0 = every check passed), mission outcome and wall time (recording included).
+camera must come back (depth to the mm, the JPEG colour within 4 grey levels on average), and
+the TF logged up to the last PTSS frame must pose its optical frame in the map where the mission
+had it (``T_world_cam``, 1e-6). Metrics: ``bag_mb`` (size of the ``.mcap``; target ≤ 300),
+messages, PTSS frames, problems found (0 = every check passed), mission outcome and wall time
+(recording included).
 """
 
 from __future__ import annotations
@@ -31,7 +33,8 @@ from kittingbot.config import load_scenario
 from kittingbot.core.records import RGBDFrame
 from kittingbot.execution.interface import RobotInterface
 from kittingbot.io import ros_msgs as rm
-from kittingbot.io.mission_recorder import camera_topics, scan_topic
+from kittingbot.io.mission_recorder import PTSS, camera_topics, scan_topic
+from kittingbot.io.urdf import OPTICAL_SUFFIX
 from kittingbot.mission.fsm import MissionState, State
 from kittingbot.mission.plan import PickTask
 from kittingbot.mission.runner import Skill, StepResult
@@ -53,6 +56,7 @@ class CallCounter:
     def __init__(self, robot: Any) -> None:
         self.calls: Counter[str] = Counter()
         self.first: dict[str, RGBDFrame] = {}
+        self.last: dict[str, RGBDFrame] = {}
         self.scanners: set[str] = set()
         for name in COUNTED:
             setattr(robot, name, self._counted(name, getattr(robot, name)))
@@ -62,6 +66,7 @@ class CallCounter:
             frame = rgbd(camera)
             self.calls[f"rgbd:{camera}"] += 1
             self.first.setdefault(camera, frame)
+            self.last[camera] = frame
             return frame
 
         robot.rgbd = counted_rgbd
@@ -92,6 +97,8 @@ def check_bag(bag: Path, counter: CallCounter, n_steps: int) -> BagCheck:
     counts: Counter[str] = Counter()
     first: dict[str, Any] = {}
     problems: list[str] = []
+    tf: list[tuple[int, Any]] = []
+    ptss_ns = -1
     last_ns = -1
     with AnyReader([bag], default_typestore=rm.TYPESTORE) as reader:
         for conn, t_ns, raw in reader.messages():
@@ -101,6 +108,10 @@ def check_bag(bag: Path, counter: CallCounter, n_steps: int) -> BagCheck:
             last_ns = max(last_ns, t_ns)
             counts[conn.topic] += 1
             first.setdefault(conn.topic, msg)
+            if conn.topic in ("/tf", "/tf_static"):
+                tf.append((t_ns, msg))
+            elif conn.topic == camera_topics(PTSS)[0]:
+                ptss_ns = t_ns
         types = {c.topic: c.msgtype for c in reader.connections}
     c = counter.calls
 
@@ -124,6 +135,10 @@ def check_bag(bag: Path, counter: CallCounter, n_steps: int) -> BagCheck:
                 problems.append(f"{color}: JPEG off by {np.mean(diff):.1f} grey levels")
             if rm.camera_info_from_msg(first[info]) != frame.info:
                 problems.append(f"{info}: intrinsics differ from the frame's")
+    if PTSS in counter.last and ptss_ns >= 0:
+        T = _tf_chain(tf, ptss_ns, "map", PTSS + OPTICAL_SUFFIX)
+        if T is None or not np.allclose(T, counter.last[PTSS].T_world_cam, atol=1e-6):
+            problems.append("/tf: map → PTSS optical frame is not the last PTSS frame's pose")
     for s in counter.scanners:
         expect(scan_topic(s), c["laser_scans"])
     expect("/lbr/joint_states", c["arm_state"])
@@ -141,6 +156,22 @@ def check_bag(bag: Path, counter: CallCounter, n_steps: int) -> BagCheck:
         expect(topic, 1)
     problems += [f"{t}: no message" for t in SOME if counts[t] == 0]
     return BagCheck(dict(counts), types, tuple(problems))
+
+
+def _tf_chain(tf: list[tuple[int, Any]], t_ns: int, root: str, frame: str) -> Any:
+    """The pose (4, 4) of ``frame`` in ``root`` from the transforms logged up to ``t_ns`` (each
+    edge its latest), or None if the chain breaks."""
+    edges: dict[str, tuple[str, Any]] = {}
+    for t, msg in tf:
+        if t <= t_ns:
+            for e in msg.transforms:
+                edges[e.child_frame_id] = (e.header.frame_id, rm.transform_of(e.transform))
+    T = np.eye(4)
+    while frame != root:
+        if frame not in edges:
+            return None
+        frame, T = edges[frame][0], edges[frame][1] @ T
+    return T
 
 
 def _counting_steps(steps: list[str]) -> Wrapper:
