@@ -103,6 +103,7 @@ def one_part_scenario():
     return apply_overrides(sc, ["kit.compartments=[{slot: 1, part: es1}]"])
 
 
+@pytest.mark.timeout(900)  # two missions of about 100 s each, slower on a loaded machine
 def test_the_robot_kits_one_support_by_sensing_alone_and_the_replayable_run_replays(
     tmp_path,
 ) -> None:
