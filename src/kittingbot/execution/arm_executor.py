@@ -271,7 +271,7 @@ def follow_within_limits(robot: RobotInterface, model: RobotModel, traj: JointTr
     most ``LIMIT_BULGE_RAD``. A trajectory's cubic Hermite interpolation bulges past its knots
     where a joint turns back; where it turns back at a limit, a knot resampled between checked
     knots (a speed change, a switch, a tail) lies up to about a mrad beyond it, and the
-    controller refuses the whole motion (mission seed 2: "leaves the joint ranges")."""
+    controller refuses the whole motion ("leaves the joint ranges")."""
     q, lo, hi = traj.positions, model.lower, model.upper
     bulge = ((q < lo) & (q >= lo - LIMIT_BULGE_RAD)) | ((q > hi) & (q <= hi + LIMIT_BULGE_RAD))
     if np.any(bulge):
