@@ -161,9 +161,10 @@ def _cmd_segment(args: argparse.Namespace) -> int:
 
 
 def _cmd_export_urdf(args: argparse.Namespace) -> int:
-    from kittingbot.io.urdf import kmr_iiwa_tree, write_urdf
+    from kittingbot.config.robot import load_robot
+    from kittingbot.io.urdf import description_tree, write_urdf
 
-    path = write_urdf(kmr_iiwa_tree(), Path(args.out), args.mesh_uri)
+    path = write_urdf(description_tree(load_robot(args.robot)), Path(args.out), args.mesh_uri)
     console.print(f"URDF written to [bold]{path}[/bold] (meshes in {path.parent / 'meshes'})")
     return 0
 
@@ -275,7 +276,10 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--out", default="out/segment", help="folder for the overlay image")
     q.set_defaults(func=_cmd_segment)
 
-    q = sub.add_parser("export-urdf", help="write the twin's KMR iiwa as URDF with its meshes")
+    q = sub.add_parser("export-urdf", help="write a robot of the twin as URDF with its meshes")
+    q.add_argument(
+        "--robot", default="kmr_iiwa", help="built-in robot or robot.yaml (default: kmr_iiwa)"
+    )
     q.add_argument("--out", default="out/urdf", help="output folder (default: out/urdf)")
     q.add_argument(
         "--mesh-uri",

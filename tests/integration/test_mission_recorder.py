@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from kittingbot.assets.robot import ARM_JOINTS, PTU_JOINTS
 from kittingbot.bench.recording_suite import CallCounter, check_bag
 from kittingbot.config import load_scenario
+from kittingbot.config.robot import load_robot
 from kittingbot.core.events import (
     BasePathPlanned,
     ContainersDetected,
@@ -28,10 +28,11 @@ from kittingbot.execution.fake_robot import FakeRobot
 from kittingbot.io import ros_msgs as rm
 from kittingbot.io.mission_recorder import open_recording, report_steps
 from kittingbot.io.recording_robot import RecordingRobot
-from kittingbot.io.urdf import kmr_iiwa_tree
+from kittingbot.io.urdf import description_tree
 from kittingbot.mission.fsm import MissionState, Outcome, State
 from kittingbot.mission.runner import StepResult
 
+ROBOT = load_robot()
 ESTIMATE = np.array([1.01, 2.0, 0.3])
 """The base pose estimate the session's frames are posed by (the odometry starts at 1.0)."""
 
@@ -42,10 +43,10 @@ def _session(tmp_path, bypass: bool, posed: bool = True):  # type: ignore[no-unt
     does not go through the recorder."""
     fake = FakeRobot(base_pose=np.array([1.0, 2.0, 0.3]))
     if posed:
-        tree, unposed, ptu_state = kmr_iiwa_tree(), fake.rgbd, fake.ptu_state  # not counted
+        tree, unposed, ptu_state = description_tree(ROBOT), fake.rgbd, fake.ptu_state  # not counted
 
         def rgbd(camera: str):  # type: ignore[no-untyped-def]
-            ptu = tree.link_poses(dict(zip(PTU_JOINTS, ptu_state().position, strict=True)))
+            ptu = tree.link_poses(dict(zip(ROBOT.ptu.joints, ptu_state().position, strict=True)))
             T = se2_to_T(*ESTIMATE) @ ptu[f"{camera}_optical_frame"]
             return replace(unposed(camera), T_world_cam=T)
 
@@ -65,7 +66,7 @@ def _session(tmp_path, bypass: bool, posed: bool = True):  # type: ignore[no-unt
         q = r.arm_state().position
         z = np.zeros((2, 7))
         r.follow_arm_trajectory(
-            JointTrajectory(ARM_JOINTS, np.array([0.0, 1.0]), np.stack([q, q + 0.1]), z)
+            JointTrajectory(ROBOT.arm.joint_names, np.array([0.0, 1.0]), np.stack([q, q + 0.1]), z)
         )
         r.hold_arm(q)
         r.command_gripper(0.05, 30.0)

@@ -12,11 +12,14 @@ import pytest
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from kittingbot.assets.robot import ARM_LIMITS, BASE_BODY, ROBOT_XML
 from kittingbot.cli import main
+from kittingbot.config.robot import load_robot
 from kittingbot.io.urdf import ROOT_LINK, robot_tree_from_mjcf, write_urdf
 
 pytestmark = pytest.mark.integration
+
+ROBOT = load_robot("kmr_iiwa")
+ROBOT_XML, BASE_BODY = ROBOT.model_path, ROBOT.base.body
 
 
 def _origin(el: ET.Element) -> np.ndarray:
@@ -157,7 +160,8 @@ def test_every_geometry_is_where_mujoco_has_it_with_its_size(exported) -> None:
 def test_joint_limits_and_the_finger_coupling(exported) -> None:
     root = ET.parse(exported).getroot()
     joints = {j.get("name"): j for j in root.findall("joint")}
-    for name, lo, hi in zip(ARM_LIMITS.names, ARM_LIMITS.lower, ARM_LIMITS.upper, strict=True):
+    arm = ROBOT.arm
+    for name, lo, hi in zip(arm.joint_names, arm.lower, arm.upper, strict=True):
         lim = joints[name].find("limit")
         assert float(lim.get("lower")) == pytest.approx(lo)
         assert float(lim.get("upper")) == pytest.approx(hi)
@@ -171,7 +175,7 @@ def test_export_urdf_command(tmp_path) -> None:
     path = tmp_path / "kmr_iiwa.urdf"
     root = ET.parse(path).getroot()
     joints = {j.get("name"): j for j in root.findall("joint")}
-    for name, v in zip(ARM_LIMITS.names, ARM_LIMITS.max_speed, strict=True):
+    for name, v in zip(ROBOT.arm.joint_names, ROBOT.arm.max_speed, strict=True):
         assert float(joints[name].find("limit").get("velocity")) == pytest.approx(v)
     meshes = [m.get("filename") for m in root.iter("mesh")]
     assert meshes and all((tmp_path / f).is_file() for f in meshes)
@@ -191,6 +195,6 @@ def test_the_tree_the_recorder_publishes_as_tf_equals_the_urdf(exported) -> None
         theirs, _ = _urdf_fk(exported, q)
         for name, T in theirs.items():
             np.testing.assert_allclose(ours[name], T, atol=1e-9, err_msg=name)
-        pan, tilt = ptu_angles(tree, ours["ptss_rgbd_optical_frame"])
+        pan, tilt = ptu_angles(tree, ROBOT.ptu.joints, "ptss_rgbd", ours["ptss_rgbd_optical_frame"])
         assert pan == pytest.approx(q["ptu_pan"], abs=1e-9)
         assert tilt == pytest.approx(q["ptu_tilt"], abs=1e-9)

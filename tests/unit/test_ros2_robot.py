@@ -14,13 +14,17 @@ import pytest
 
 pytest.importorskip("rclpy", reason="rclpy not installed (pip install 'kittingbot[ros2]')")
 
-from kittingbot.assets.robot import ARM_JOINTS, FINGER_JOINTS, PTU_JOINTS
+from kittingbot.config.robot import load_robot
 from kittingbot.core.errors import SimulationError
 from kittingbot.core.records import CameraInfo, JointState, JointTrajectory, Odometry
 from kittingbot.core.transforms import rot_z
 from kittingbot.io import ros_msgs as rm
 from kittingbot.io.ros2_robot import Ros2Robot, Ros2RobotConfig
 
+ROBOT = load_robot()
+ARM_JOINTS = ROBOT.arm.joint_names
+FINGER_JOINTS = ROBOT.gripper.finger_joints
+PTU_JOINTS = ROBOT.ptu.joints
 DOMAIN = 150 + os.getpid() % 60
 WALL_M = 2.0
 INFO = CameraInfo(64, 48, 50.0, 50.0, 31.5, 23.5)

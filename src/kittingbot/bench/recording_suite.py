@@ -30,17 +30,20 @@ from rosbags.highlevel import AnyReader
 from kittingbot.apps.twin_mission import TwinMission, Wrapper
 from kittingbot.bench.results import SuiteResult, summary
 from kittingbot.config import load_scenario
+from kittingbot.config.robot import load_robot
 from kittingbot.core.records import RGBDFrame
 from kittingbot.execution.interface import RobotInterface
 from kittingbot.io import ros_msgs as rm
-from kittingbot.io.mission_recorder import PTSS, camera_topics, scan_topic
+from kittingbot.io.mission_recorder import camera_topics, scan_topic
 from kittingbot.io.urdf import OPTICAL_SUFFIX
 from kittingbot.mission.fsm import MissionState, State
 from kittingbot.mission.plan import PickTask
 from kittingbot.mission.runner import Skill, StepResult
 
 DEFAULT_N = 1
-CAMERAS = ("ptss_rgbd", "wrist_rgbd")
+ROBOT = load_robot()
+CAMERAS = tuple(c.name for c in ROBOT.cameras)
+SCENE = ROBOT.scene_camera.name
 ONCE = ("/tf_static", "/map", "/robot_description")
 SOME = ("/tf", "/plan", "/markers/containers", "/markers/segments", "/markers/grasps")
 COUNTED = (
@@ -110,7 +113,7 @@ def check_bag(bag: Path, counter: CallCounter, n_steps: int) -> BagCheck:
             first.setdefault(conn.topic, msg)
             if conn.topic in ("/tf", "/tf_static"):
                 tf.append((t_ns, msg))
-            elif conn.topic == camera_topics(PTSS)[0]:
+            elif conn.topic == camera_topics(SCENE)[0]:
                 ptss_ns = t_ns
         types = {c.topic: c.msgtype for c in reader.connections}
     c = counter.calls
@@ -135,9 +138,9 @@ def check_bag(bag: Path, counter: CallCounter, n_steps: int) -> BagCheck:
                 problems.append(f"{color}: JPEG off by {np.mean(diff):.1f} grey levels")
             if rm.camera_info_from_msg(first[info]) != frame.info:
                 problems.append(f"{info}: intrinsics differ from the frame's")
-    if PTSS in counter.last and ptss_ns >= 0:
-        T = _tf_chain(tf, ptss_ns, "map", PTSS + OPTICAL_SUFFIX)
-        if T is None or not np.allclose(T, counter.last[PTSS].T_world_cam, atol=1e-6):
+    if SCENE in counter.last and ptss_ns >= 0:
+        T = _tf_chain(tf, ptss_ns, "map", SCENE + OPTICAL_SUFFIX)
+        if T is None or not np.allclose(T, counter.last[SCENE].T_world_cam, atol=1e-6):
             problems.append("/tf: map → PTSS optical frame is not the last PTSS frame's pose")
     for s in counter.scanners:
         expect(scan_topic(s), c["laser_scans"])

@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from kittingbot.config import Scenario
+from kittingbot.config.robot import RobotDescription, load_robot
 from kittingbot.core.events import (
     BasePathPlanned,
     ContainersDetected,
@@ -38,7 +39,7 @@ from kittingbot.core.transforms import invert, se2_to_T
 from kittingbot.execution.interface import RobotInterface
 from kittingbot.io import ros_msgs as rm
 from kittingbot.io.bag_writer import BagWriter
-from kittingbot.io.urdf import OPTICAL_SUFFIX, RobotTree, kmr_iiwa_tree, write_urdf
+from kittingbot.io.urdf import OPTICAL_SUFFIX, RobotTree, description_tree, write_urdf
 from kittingbot.mission.fsm import MissionState, State
 from kittingbot.mission.plan import PickTask
 from kittingbot.mission.runner import Skill, StepResult
@@ -66,9 +67,6 @@ TOPIC_CONTAINERS = "/markers/containers"
 TOPIC_SEGMENTS = "/markers/segments"
 TOPIC_GRASPS = "/markers/grasps"
 TOPIC_ARM_PATH = "/markers/arm_trajectory"
-TCP_FRAME = "tcp"
-PTU_JOINTS = ("ptu_pan", "ptu_tilt")
-PTSS = "ptss_rgbd"
 
 
 def camera_topics(camera: str) -> tuple[str, str, str]:
@@ -96,8 +94,9 @@ _PALETTE = (
 class MissionRecorder:
     """Writes one mission's bag to the new folder ``path`` (``path/<name>.mcap``).
 
-    ``tree``: the robot (its fixed joints go to ``/tf_static``, its moving ones to ``/tf`` with
-    each joint reading); ``clock``: the robot's clock (s), the log time of every message;
+    ``robot``: the robot's description; its tree (:func:`~kittingbot.io.urdf.description_tree`)
+    gives the fixed joints for ``/tf_static`` and the moving ones for ``/tf`` with each joint
+    reading; ``clock``: the robot's clock (s), the log time of every message;
     ``jpeg_quality`` of the colour images. The robot description (:meth:`set_description`) is
     published on ``/robot_description``.
     """
@@ -105,13 +104,14 @@ class MissionRecorder:
     def __init__(
         self,
         path: Path,
-        tree: RobotTree,
+        robot: RobotDescription,
         clock: Callable[[], float],
         jpeg_quality: int = 90,
         storage: str = "mcap",
     ) -> None:
+        self.robot = robot
+        self.tree = tree = description_tree(robot)
         self.bag = BagWriter(path, storage)
-        self.tree = tree
         self.clock = clock
         self.jpeg_quality = jpeg_quality
         self._joints = {j.name: j for j in tree.joints}
@@ -169,9 +169,11 @@ class MissionRecorder:
         )
         self._write(depth_t, rm.depth_image_msg(frame.depth, frame.stamp, optical))
         self._write(info_t, rm.camera_info_msg(frame.info, frame.stamp, optical))
-        if frame.camera == PTSS and T_base_cam is not None:
-            pan, tilt = ptu_angles(self.tree, T_base_cam)
-            self._tf(dict(zip(PTU_JOINTS, (pan, tilt), strict=True)), frame.stamp)
+        scene = self.robot.scene_camera.name
+        if frame.camera == scene and T_base_cam is not None:
+            joints = self.robot.ptu.joints
+            pan, tilt = ptu_angles(self.tree, joints, scene, T_base_cam)
+            self._tf(dict(zip(joints, (pan, tilt), strict=True)), frame.stamp)
 
     def scans(self, scans: Sequence[LaserScan], period: float) -> None:
         """One scan of each scanner (``period`` s between scans)."""
@@ -222,11 +224,11 @@ class MissionRecorder:
 
     def arm_command(self, traj: JointTrajectory) -> None:
         """An arm trajectory sent to the controller, and its TCP path as a marker (base frame)."""
-        t = self.clock()
+        t, tip = self.clock(), self.robot.arm.tip
         self._write(TOPIC_ARM_TRAJECTORY, rm.joint_trajectory_msg(traj, t))
         tcp = np.array(
             [
-                self.tree.link_poses(dict(zip(traj.joint_names, q, strict=True)))[TCP_FRAME][:3, 3]
+                self.tree.link_poses(dict(zip(traj.joint_names, q, strict=True)))[tip][:3, 3]
                 for q in traj.positions
             ]
         )
@@ -281,13 +283,16 @@ class MissionRecorder:
         return self.bag.file
 
 
-def ptu_angles(tree: RobotTree, T_base_cam: F64) -> tuple[float, float]:
-    """Pan and tilt (rad) that put the PTSS optical frame at ``T_base_cam`` (4, 4) through the
-    tree's chain base → ptu_pan (about z) → ptu_tilt (about y) → camera."""
+def ptu_angles(
+    tree: RobotTree, joints: tuple[str, str], camera: str, T_base_cam: F64
+) -> tuple[float, float]:
+    """Pan and tilt (rad) of the pan-tilt ``joints`` that put ``camera``'s optical frame at
+    ``T_base_cam`` (4, 4) through the tree's chain base → pan (about z) → tilt (about y) →
+    camera."""
     poses = tree.link_poses({})
-    pan_j, tilt_j = (next(j for j in tree.joints if j.name == n) for n in PTU_JOINTS)
+    pan_j, tilt_j = (next(j for j in tree.joints if j.name == n) for n in joints)
     R_base_pan0 = poses[pan_j.parent][:3, :3] @ pan_j.T_parent_child[:3, :3]
-    R_tilt_cam = (invert(poses[tilt_j.child]) @ poses[PTSS + OPTICAL_SUFFIX])[:3, :3]
+    R_tilt_cam = (invert(poses[tilt_j.child]) @ poses[camera + OPTICAL_SUFFIX])[:3, :3]
     if not (
         np.allclose(tilt_j.T_parent_child[:3, :3], np.eye(3))
         and np.allclose(pan_j.axis, (0.0, 0.0, 1.0))
@@ -342,12 +347,13 @@ def _grasp_markers(ev: ContentSegmented) -> rm.Msg:
 
 
 def open_recording(path: Path, scenario: Scenario, clock: Callable[[], float]) -> MissionRecorder:
-    """A recorder of a mission of ``scenario`` into the new bag folder ``path``, started: the
-    robot's URDF written to ``path/urdf/`` (its meshes as ``file://`` URIs, so that a viewer on
-    this machine finds them) and published, the scenario's map on ``/map``, the static TF."""
-    tree = kmr_iiwa_tree()
-    rec = MissionRecorder(path, tree, clock)
-    urdf_path = write_urdf(tree, path / "urdf", (path / "urdf" / "meshes").resolve().as_uri() + "/")
+    """A recorder of a mission of ``scenario`` (its robot) into the new bag folder ``path``,
+    started: the robot's URDF written to ``path/urdf/`` (its meshes as ``file://`` URIs, so that
+    a viewer on this machine finds them) and published, the scenario's map on ``/map``, the
+    static TF."""
+    rec = MissionRecorder(path, load_robot(scenario.robot.name), clock)
+    uri = (path / "urdf" / "meshes").resolve().as_uri() + "/"
+    urdf_path = write_urdf(rec.tree, path / "urdf", uri)
     rec.set_description(urdf_path.read_text())
     grid = build_scenario_map(scenario).grid
     rec.start((grid.data, grid.resolution, (grid.origin[0], grid.origin[1])))

@@ -10,7 +10,6 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from kittingbot.assets.robot import ARM_JOINTS, FINGER_JOINTS, GRIPPER, PTU_JOINTS
 from kittingbot.core.records import (
     GripperState,
     JointState,
@@ -91,7 +90,8 @@ class RecordingRobot:
     def gripper_state(self) -> GripperState:
         """Gripper reading, recorded."""
         g = self.robot.gripper_state()
-        self.recorder.gripper(g, (FINGER_JOINTS[0], FINGER_JOINTS[1]))
+        fingers = self.recorder.robot.gripper.finger_joints
+        self.recorder.gripper(g, (fingers[0], fingers[1]))
         return g
 
     def ptu_state(self) -> JointState:
@@ -112,20 +112,24 @@ class RecordingRobot:
 
     def hold_arm(self, q: F64) -> None:
         """Arm hold target, recorded as a one-point trajectory."""
-        self.recorder.point_command(TOPIC_ARM_TRAJECTORY, ARM_JOINTS, q)
+        self.recorder.point_command(TOPIC_ARM_TRAJECTORY, self.recorder.robot.arm.joint_names, q)
         self.robot.hold_arm(q)
 
     def arm_trajectory_done(self) -> bool:
         """True when no arm trajectory is still executing."""
         return self.robot.arm_trajectory_done()
 
-    def command_gripper(self, width: float, force: float = GRIPPER.max_force) -> None:
-        """Finger command, recorded as both fingers' targets (half the width each) and force."""
-        half = np.full(2, width / 2.0)
-        self.recorder.point_command(TOPIC_GRIPPER_COMMAND, FINGER_JOINTS, half, force)
+    def command_gripper(self, width: float, force: float | None = None) -> None:
+        """Finger command, recorded as both fingers' targets (half the width each) and force
+        (default the gripper's largest)."""
+        g = self.recorder.robot.gripper
+        half = np.full(len(g.finger_joints), width / 2.0)
+        f = g.max_force_n if force is None else force
+        self.recorder.point_command(TOPIC_GRIPPER_COMMAND, g.finger_joints, half, f)
         self.robot.command_gripper(width, force)
 
     def point_ptu(self, pan: float, tilt: float) -> None:
         """Pan-tilt target, recorded."""
-        self.recorder.point_command(TOPIC_PTU_COMMAND, PTU_JOINTS, np.array([pan, tilt]))
+        joints = self.recorder.robot.ptu.joints
+        self.recorder.point_command(TOPIC_PTU_COMMAND, joints, np.array([pan, tilt]))
         self.robot.point_ptu(pan, tilt)

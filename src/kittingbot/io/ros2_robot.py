@@ -23,14 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from kittingbot.assets.robot import (
-    ARM_JOINTS,
-    ARM_LIMITS,
-    FINGER_JOINTS,
-    GRIPPER,
-    LASER_SITES,
-    PTU_JOINTS,
-)
+from kittingbot.config.robot import RobotDescription, load_robot
 from kittingbot.core.errors import SimulationError
 from kittingbot.core.records import (
     GripperState,
@@ -61,8 +54,9 @@ F64 = NDArray[np.float64]
 class Ros2RobotConfig:
     """Topics and settings of :class:`Ros2Robot`.
 
-    ``lasers``: scanner name → its mounting pose ``T_base_laser`` (4, 4) (topics
-    ``/scan/<name>``). ``cameras``: the RGB-D cameras (topics of
+    ``robot``: the robot's description (joint names, speed and force limits; default the
+    default robot's). ``lasers``: scanner name → its mounting pose ``T_base_laser`` (4, 4)
+    (topics ``/scan/<name>``). ``cameras``: the RGB-D cameras (topics of
     :func:`~kittingbot.io.mission_recorder.camera_topics`). ``goal_tolerance`` rad: how near the
     last point the arm must be for its trajectory to be done; ``settle_s``: how long after the
     trajectory's end that may take before it counts as done anyway. ``reading_timeout_s``: how
@@ -70,10 +64,9 @@ class Ros2RobotConfig:
     :meth:`Ros2Robot.hold_arm`.
     """
 
+    robot: RobotDescription = field(default_factory=load_robot)
     lasers: Mapping[str, F64] = field(default_factory=dict)
     cameras: tuple[str, ...] = ()
-    arm_joints: tuple[str, ...] = ARM_JOINTS
-    arm_max_speed: tuple[float, ...] = ARM_LIMITS.max_speed
     arm_trajectory_topic: str = TOPIC_ARM_TRAJECTORY
     arm_states_topic: str = TOPIC_ARM_STATES
     goal_tolerance: float = 0.02
@@ -242,7 +235,7 @@ class Ros2Robot:
 
     def arm_state(self) -> JointState:
         """The arm's joint states, in ``arm_joints`` order."""
-        return self._joints(self.config.arm_states_topic, self.config.arm_joints)
+        return self._joints(self.config.arm_states_topic, self.config.robot.arm.joint_names)
 
     def odometry(self) -> Odometry:
         """The base's odometry."""
@@ -251,14 +244,14 @@ class Ros2Robot:
     def gripper_state(self) -> GripperState:
         """Opening (the fingers' positions added) and grip force (their mean effort)."""
         msg = self._read(TOPIC_GRIPPER_STATES)
-        js = self._joints(TOPIC_GRIPPER_STATES, FINGER_JOINTS)
+        js = self._joints(TOPIC_GRIPPER_STATES, self.config.robot.gripper.finger_joints)
         effort = np.asarray(msg.effort, np.float64)
         force = float(np.mean(np.abs(effort))) if effort.size else 0.0
         return GripperState(float(np.sum(js.position)), force, self._gripper_closed, js.stamp)
 
     def ptu_state(self) -> JointState:
         """Pan-tilt joint states."""
-        return self._joints(TOPIC_PTU_STATES, PTU_JOINTS)
+        return self._joints(TOPIC_PTU_STATES, self.config.robot.ptu.joints)
 
     # ------------------------------------------------------------------------------ commands
     def command_base_velocity(self, twist_base: F64) -> None:
@@ -269,13 +262,13 @@ class Ros2Robot:
         """Send ``trajectory`` to the joint trajectory controller, to start now; SimulationError
         if it is not finite, names other joints or exceeds the joint speeds."""
         cfg = self.config
-        if trajectory.joint_names != cfg.arm_joints:
+        if trajectory.joint_names != cfg.robot.arm.joint_names:
             raise SimulationError(f"trajectory joints {trajectory.joint_names} are not "
-                                  f"{cfg.arm_joints}")  # fmt: skip
+                                  f"{cfg.robot.arm.joint_names}")  # fmt: skip
         if not (np.all(np.isfinite(trajectory.positions))
                 and np.all(np.isfinite(trajectory.velocities))):  # fmt: skip
             raise SimulationError("the trajectory is not finite")
-        over = np.abs(trajectory.velocities) > np.asarray(cfg.arm_max_speed) * (1 + 1e-6)
+        over = np.abs(trajectory.velocities) > cfg.robot.arm.max_speed * (1 + 1e-6)
         if np.any(over):
             raise SimulationError("the trajectory exceeds the joint speed limits")
         t = self.now()
@@ -288,10 +281,12 @@ class Ros2Robot:
         cfg = self.config
         q = np.asarray(q, np.float64)
         here = self.arm_state().position
-        speed = np.asarray(cfg.arm_max_speed) * cfg.hold_speed
+        speed = cfg.robot.arm.max_speed * cfg.hold_speed
         dt = max(float(np.max(np.abs(q - here) / speed)), 0.1)
         z = np.zeros((2, q.shape[0]))
-        traj = JointTrajectory(cfg.arm_joints, np.array([0.0, dt]), np.stack([here, q]), z)
+        traj = JointTrajectory(
+            cfg.robot.arm.joint_names, np.array([0.0, dt]), np.stack([here, q]), z
+        )
         self.follow_arm_trajectory(traj)
 
     def arm_trajectory_done(self) -> bool:
@@ -305,18 +300,22 @@ class Ros2Robot:
         err = np.abs(self.arm_state().position - self._goal)
         return bool(np.max(err) <= self.config.goal_tolerance)
 
-    def command_gripper(self, width: float, force: float = GRIPPER.max_force) -> None:
-        """Both fingers to half of ``width`` m each, at most ``force`` N."""
-        if not GRIPPER.min_force <= force <= GRIPPER.max_force:
+    def command_gripper(self, width: float, force: float | None = None) -> None:
+        """Both fingers to half of ``width`` m each, at most ``force`` N (default the gripper's
+        largest)."""
+        g = self.config.robot.gripper
+        force = g.max_force_n if force is None else force
+        if not g.min_force_n <= force <= g.max_force_n:
             raise SimulationError(
-                f"grip force {force} N is outside {GRIPPER.min_force}–{GRIPPER.max_force} N"
+                f"grip force {force} N is outside {g.min_force_n}–{g.max_force_n} N"
             )
         self._gripper_closed = width <= 0.0
-        self._point(TOPIC_GRIPPER_COMMAND, FINGER_JOINTS, np.full(2, width / 2.0), force)
+        half = np.full(len(g.finger_joints), width / 2.0)
+        self._point(TOPIC_GRIPPER_COMMAND, g.finger_joints, half, force)
 
     def point_ptu(self, pan: float, tilt: float) -> None:
         """Pan-tilt targets (rad)."""
-        self._point(TOPIC_PTU_COMMAND, PTU_JOINTS, np.array([pan, tilt]))
+        self._point(TOPIC_PTU_COMMAND, self.config.robot.ptu.joints, np.array([pan, tilt]))
 
     def _point(self, topic: str, names: tuple[str, ...], q: F64, effort: float = 0.0) -> None:
         z = np.zeros((1, len(names)))
@@ -326,9 +325,9 @@ class Ros2Robot:
         self._publish(topic, msg)
 
 
-def kmr_iiwa_lasers() -> dict[str, F64]:
-    """The KMR iiwa's scanners and their mounting poses on the base (its description)."""
-    from kittingbot.io.urdf import kmr_iiwa_tree
+def description_lasers(robot: RobotDescription) -> dict[str, F64]:
+    """A robot's scanners and their mounting poses on the base, from its description."""
+    from kittingbot.io.urdf import description_tree
 
-    poses = kmr_iiwa_tree().link_poses({})
-    return {name: poses[name] for name in LASER_SITES}
+    poses = description_tree(robot).link_poses({})
+    return {name: poses[name] for name in robot.lasers.sites}

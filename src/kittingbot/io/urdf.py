@@ -23,14 +23,7 @@ import numpy as np
 import trimesh
 from numpy.typing import NDArray
 
-from kittingbot.assets.robot import (
-    ARM_LIMITS,
-    BASE_BODY,
-    FINGER_JOINTS,
-    GRIPPER,
-    PTU_LIMITS,
-    ROBOT_XML,
-)
+from kittingbot.config.robot import RobotDescription
 from kittingbot.core.errors import InputError
 from kittingbot.core.transforms import T_from_Rt, quat_to_R
 
@@ -413,13 +406,15 @@ def write_urdf(tree: RobotTree, out_dir: Path, mesh_uri: str | None = None) -> P
     return path
 
 
-def kmr_iiwa_tree() -> RobotTree:
-    """The twin's KMR iiwa (``kmr_iiwa.xml`` below ``base``) with its datasheet speeds and
-    torques: arm [S2], pan-tilt unit, gripper (each finger at half the width's speed)."""
-    velocity = dict(zip(ARM_LIMITS.names, ARM_LIMITS.max_speed, strict=True))
-    velocity |= dict(zip(PTU_LIMITS.names, PTU_LIMITS.max_speed, strict=True))
-    velocity |= dict.fromkeys(FINGER_JOINTS, GRIPPER.max_speed / 2.0)
-    effort = dict(zip(ARM_LIMITS.names, ARM_LIMITS.max_torque, strict=True))
-    effort |= dict(zip(PTU_LIMITS.names, PTU_LIMITS.max_torque, strict=True))
-    effort |= dict.fromkeys(FINGER_JOINTS, GRIPPER.max_force)
-    return robot_tree_from_mjcf(ROBOT_XML, BASE_BODY, velocity, effort)
+def description_tree(robot: RobotDescription) -> RobotTree:
+    """A robot description's MJCF below its base body as a tree, with the description's speeds
+    and torques: arm and pan-tilt joints, and each gripper finger at half the opening's speed
+    and at the gripper's force."""
+    arm, ptu, g = robot.arm, robot.ptu, robot.gripper
+    velocity = dict(zip(arm.joint_names, arm.max_speed, strict=True))
+    velocity |= dict(zip(ptu.joints, ptu.max_speed_radps, strict=True))
+    velocity |= dict.fromkeys(g.finger_joints, g.max_speed_mps / 2.0)
+    effort = dict(zip(arm.joint_names, arm.max_torque, strict=True))
+    effort |= dict(zip(ptu.joints, ptu.max_torque_nm, strict=True))
+    effort |= dict.fromkeys(g.finger_joints, g.max_force_n)
+    return robot_tree_from_mjcf(robot.model_path, robot.base.body, velocity, effort)

@@ -32,14 +32,13 @@ from kittingbot.navigation.grid import downsample
 from kittingbot.navigation.local_planner import LocalPlanner, LocalPlannerParams
 from kittingbot.navigation.localization import Localizer, LocalizerParams, scan_points_base
 from kittingbot.navigation.records import (
-    KMR_LIMITS,
     BaseCommand,
     CommandMode,
     Footprint,
     LocalizationEstimate,
     MotionLimits,
     OccupancyGrid,
-    PlanResult,
+    PathPlanResult,
 )
 from kittingbot.navigation.tracking import MovingObstacles, TrackerParams
 
@@ -90,7 +89,7 @@ class NavStep:
     command: BaseCommand
     state: NavState
     estimate: LocalizationEstimate
-    plan: PlanResult | None
+    plan: PathPlanResult | None
     reason: str = ""
 
 
@@ -114,14 +113,15 @@ class Navigator:
         initial_covariance: F64,
         segments_world: F64 | None = None,
         circles_world: F64 | None = None,
-        footprint: Footprint | None = None,
-        limits: MotionLimits | None = None,
+        *,
+        footprint: Footprint,
+        limits: MotionLimits,
         params: NavigatorParams | None = None,
         planning_grid: OccupancyGrid | None = None,
     ) -> None:
         self.params = p = params or NavigatorParams()
-        self.footprint = footprint or Footprint()
-        self.limits = limits or KMR_LIMITS
+        self.footprint = footprint
+        self.limits = limits
         pgrid = grid if planning_grid is None else planning_grid
         factor = max(1, round(p.planning_resolution / pgrid.resolution))
         self.static_costmap: Costmap = build_costmap(
@@ -149,13 +149,13 @@ class Navigator:
         self._undock_to: F64 | None = None  # staging pose of the goal the base is docked at
         self._dock = False
         self._replans = 0
-        self._plan: PlanResult | None = None
+        self._plan: PathPlanResult | None = None
         self._reason = ""
         self._last_twist = np.zeros(3)
 
     def set_goal(
         self, goal: F64, dock: bool = False, approach_base: tuple[float, float] = (1.0, 0.0)
-    ) -> PlanResult:
+    ) -> PathPlanResult:
         """Plan to ``goal`` (3,) (map frame); with ``dock`` via the staging pose along
         ``approach_base`` (the direction the base moves into the goal, in the goal's frame)."""
         self.goal = np.asarray(goal, dtype=np.float64).copy()
@@ -174,7 +174,7 @@ class Navigator:
             return self._plan_to_target(self.static_costmap, self._undock_to)
         return self._plan_to_target(self.static_costmap)
 
-    def _plan_to_target(self, costmap: Costmap, start: F64 | None = None) -> PlanResult:
+    def _plan_to_target(self, costmap: Costmap, start: F64 | None = None) -> PathPlanResult:
         assert self._target is not None
         undock = start is not None
         origin = start if start is not None else self.localizer.estimate.pose

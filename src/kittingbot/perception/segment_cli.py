@@ -2,8 +2,8 @@
 ``detect-container`` (the best detection), its parts of one kind segmented and their grasps
 ranked. Prints the container, every segment (kind, points, centroid, extent; clusters that fit
 no part with the reason) and every grasp, and writes the frame with the segments tinted to
-``out_dir``. Exit code 0 with at least one part, 1 with none (the reason printed), 2 on bad
-input (one sentence).
+``out_dir``. Grasps are for the default robot's gripper. Exit code 0 with at least one part, 1
+with none (the reason printed), 2 on bad input (one sentence).
 """
 
 from __future__ import annotations
@@ -16,13 +16,14 @@ import numpy as np
 from rich.console import Console
 
 from kittingbot.assets.containers import klt
+from kittingbot.config.robot import load_robot
 from kittingbot.core.errors import InputError
 from kittingbot.core.records import RGBDFrame
 from kittingbot.perception.container_params import DetectorParams
 from kittingbot.perception.containers import detect_containers
 from kittingbot.perception.detect_cli import container_from_size
-from kittingbot.perception.grasps import plan_grasps
-from kittingbot.perception.segmentation import PartKind, PartSegment, segment_content
+from kittingbot.perception.grasps import GraspParams, plan_grasps
+from kittingbot.perception.segmentation import PartSegment, SegmentKind, segment_content
 
 OVERLAY_NAME = "segments_overlay.png"
 _TINTS = ((230, 25, 25), (25, 150, 230), (240, 190, 25), (75, 200, 75), (180, 75, 230))
@@ -56,7 +57,7 @@ def segment_frame(
     try:
         if (model_name is None) == (size is None):
             raise InputError("give either a container model name or a size L,W,H")
-        if kind not in (PartKind.SUPPORT.value, PartKind.PIPE.value):
+        if kind not in (SegmentKind.SUPPORT.value, SegmentKind.PIPE.value):
             raise InputError(f"part kind {kind!r}: use 'support' or 'pipe'")
         model = klt(model_name) if model_name is not None else container_from_size(size or ())
     except InputError as e:
@@ -75,8 +76,8 @@ def segment_frame(
         f"{_v(det.T_world_box[:3, 3])} m in the {where}",
         markup=False,
     )
-    seg = segment_content(frame, det.T_world_box, model, PartKind(kind))
-    grasps = plan_grasps(seg)
+    seg = segment_content(frame, det.T_world_box, model, SegmentKind(kind))
+    grasps = plan_grasps(seg, GraspParams(stroke=load_robot().gripper.stroke_m))
     for k, s in enumerate(seg.segments):
         console.print(_describe(k, s, "part"), markup=False)
     for k, s in enumerate(seg.unknown):
