@@ -20,11 +20,11 @@ from rich.console import Console
 
 from kittingbot.assets.containers import ContainerModel, klt
 from kittingbot.core.errors import InputError
-from kittingbot.core.records import CameraInfo, RGBDFrame
+from kittingbot.core.records import RGBDFrame
 from kittingbot.perception.container_model import from_wall
 from kittingbot.perception.container_params import DetectorParams
 from kittingbot.perception.containers import detect_containers, overlay_image
-from kittingbot.sensors.frame_io import read_camera_info, read_depth, read_rgb
+from kittingbot.sensors.frame_io import read_rgbd_files
 
 DEFAULT_WALL = 0.025
 """Wall thickness (m) of a container given only by its outer size (a KLT's is 16–27 mm)."""
@@ -66,31 +66,29 @@ def detect_container_files(
     Returns 0 with a detection, 1 with none (its reason printed), 2 on bad input (one sentence).
     """
     try:
+        frame, in_world = read_rgbd_files(rgb, depth, camera_info, depth_scale)
+    except InputError as e:
+        console.print(f"error: {e}", markup=False)
+        return 2
+    return detect_container_frame(frame, model_name, size, in_world, out_dir, console, seed)
+
+
+def detect_container_frame(
+    frame: RGBDFrame,
+    model_name: str | None,
+    size: Sequence[float] | None,
+    in_world: bool,
+    out_dir: Path,
+    console: Console,
+    seed: int = 0,
+) -> int:
+    """Run the detector on one frame (from files, a bag…); print the poses — in the world if
+    ``in_world`` (the frame's ``T_world_cam`` is known), else in the camera's optical frame —
+    and write the overlay PNG; the exit code as :func:`detect_container_files`."""
+    try:
         if (model_name is None) == (size is None):
             raise InputError("give either a container model name or a size L,W,H")
         model = klt(model_name) if model_name is not None else container_from_size(size or ())
-        if not (np.isfinite(depth_scale) and depth_scale > 0):
-            raise InputError(
-                f"depth scale must be a positive number of m per unit, got {depth_scale}"
-            )
-        color = read_rgb(rgb)
-        z = read_depth(depth, depth_scale)
-        info, T_world_cam = read_camera_info(camera_info)
-        if info.width == 0 and info.height == 0:
-            info = CameraInfo(z.shape[1], z.shape[0], info.fx, info.fy, info.cx, info.cy)
-        if color.shape[:2] != z.shape:
-            raise InputError(
-                f"{rgb} is {color.shape[1]}×{color.shape[0]} but {depth} is "
-                f"{z.shape[1]}×{z.shape[0]}; colour and depth must be registered"
-            )
-        if (info.width, info.height) != (z.shape[1], z.shape[0]):
-            raise InputError(
-                f"{camera_info} gives {info.width}×{info.height} but the images are "
-                f"{z.shape[1]}×{z.shape[0]}"
-            )
-        frame = RGBDFrame(
-            color, z, info, np.eye(4) if T_world_cam is None else T_world_cam, 0.0, "file"
-        )
     except InputError as e:
         console.print(f"error: {e}", markup=False)
         return 2
@@ -101,7 +99,7 @@ def detect_container_files(
     overlay = overlay_image(frame, result, [model], rng)
     path = out_dir / OVERLAY_NAME
     cv2.imwrite(str(path), cv2.cvtColor(overlay, cv2.COLOR_RGB2BGR))
-    where = "world" if T_world_cam is not None else "camera optical frame"
+    where = "world" if in_world else "camera optical frame"
     if not result.ok:
         assert result.no_detection is not None
         console.print(

@@ -132,6 +132,52 @@ def read_rgb(path: Path) -> NDArray[np.uint8]:
     return np.asarray(cv2.cvtColor(img, cv2.COLOR_BGR2RGB), dtype=np.uint8)
 
 
+def read_rgbd_files(
+    rgb: Path, depth: Path, camera_info: Path, depth_scale: float = 0.001
+) -> tuple[RGBDFrame, bool]:
+    """A frame from a colour image, a depth image (:func:`read_depth`) and a camera info JSON,
+    and whether the info gave ``T_world_cam`` (else the frame is in the camera's optical frame,
+    identity). InputError if the depth scale is no positive number or the three disagree in
+    size."""
+    if not (np.isfinite(depth_scale) and depth_scale > 0):
+        raise InputError(f"depth scale must be a positive number of m per unit, got {depth_scale}")
+    color = read_rgb(rgb)
+    z = read_depth(depth, depth_scale)
+    info, T_world_cam = read_camera_info(camera_info)
+    if info.width == 0 and info.height == 0:
+        info = CameraInfo(z.shape[1], z.shape[0], info.fx, info.fy, info.cx, info.cy)
+    T = np.eye(4) if T_world_cam is None else T_world_cam
+    frame = registered_frame(
+        color, z, info, T, 0.0, "file", (str(rgb), str(depth), str(camera_info))
+    )
+    return frame, T_world_cam is not None
+
+
+def registered_frame(
+    color: NDArray[np.uint8],
+    depth: F32,
+    info: CameraInfo,
+    T_world_cam: NDArray[np.float64],
+    stamp: float,
+    camera: str,
+    names: tuple[str, str, str],
+) -> RGBDFrame:
+    """The frame of a colour image, a depth image and intrinsics that must agree in size;
+    otherwise an InputError naming the colour, depth and camera info sources (``names``)."""
+    rgb, dep, inf = names
+    if color.shape[:2] != depth.shape:
+        raise InputError(
+            f"{rgb} is {color.shape[1]}×{color.shape[0]} but {dep} is "
+            f"{depth.shape[1]}×{depth.shape[0]}; colour and depth must be registered"
+        )
+    if (info.width, info.height) != (depth.shape[1], depth.shape[0]):
+        raise InputError(
+            f"{inf} gives {info.width}×{info.height} but the images are "
+            f"{depth.shape[1]}×{depth.shape[0]}"
+        )
+    return RGBDFrame(color, depth, info, T_world_cam, stamp, camera)
+
+
 def write_scan(scan: LaserScan, path: Path) -> None:
     """A laser scan as JSON (ranges with null for no return)."""
     path.parent.mkdir(parents=True, exist_ok=True)
